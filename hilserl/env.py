@@ -118,7 +118,9 @@ class PusherReachEnv(MujocoEnv):
         self._target_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "target")
         target_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "target")
         if min(self._tip, self._target_site, target_body) < 0 or m.nu != ACT_DIM or m.nq != 2:
-            raise ValueError(f"{path} is not a pusher_reach model (needs 2 hinges, 2 motors, sites)")
+            raise ValueError(
+                f"{path} is not a pusher_reach model (needs 2 hinges, 2 motors, sites)"
+            )
         self._mocap = int(m.body_mocapid[target_body])
         zone = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "success_zone")
         if zone >= 0:
@@ -158,9 +160,9 @@ class PusherReachEnv(MujocoEnv):
     def _get_obs(self) -> np.ndarray:
         q, qd = self.data.qpos, self.data.qvel
         target = self.target()
-        return np.concatenate(
-            [np.cos(q), np.sin(q), target, qd, self.fingertip() - target]
-        ).astype(np.float32)
+        return np.concatenate([np.cos(q), np.sin(q), target, qd, self.fingertip() - target]).astype(
+            np.float32
+        )
 
     def _get_reset_info(self) -> dict:
         d = self.distance()

@@ -1,0 +1,116 @@
+"""Curve figures from saved metrics: eval mean final distance vs online samples, both arms."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def _mplconfigdir() -> Path:
+    # matplotlib caches fonts under $HOME by default; keep that inside the (git-ignored) project
+    repo = Path(__file__).resolve().parents[1]
+    return (repo if (repo / "pyproject.toml").is_file() else Path.cwd()) / ".cache" / "matplotlib"
+
+
+if "MPLCONFIGDIR" not in os.environ:
+    _mplconfigdir().mkdir(parents=True, exist_ok=True)
+    os.environ["MPLCONFIGDIR"] = str(_mplconfigdir())
+
+import matplotlib  # noqa: E402
+
+matplotlib.use("Agg")  # headless: no display, no GUI toolkit
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from eval.ledger import ARM_NAMES, atomic_write, group_runs  # noqa: E402
+
+COLORS = {"hil": "tab:blue", "scratch": "tab:orange", "prior": "tab:green"}
+
+
+def _reference_lines(ax, threshold: float, random_dist: float) -> None:
+    ax.axhline(threshold, ls="--", color="black", lw=1, label=f"threshold {threshold:.2f} m")
+    ax.axhline(
+        random_dist, ls=":", color="gray", lw=1.5, label=f"random policy {random_dist:.3f} m"
+    )
+    ax.set_xlabel("online environment samples")
+    ax.set_ylabel("eval mean final distance (m)")
+    ax.grid(alpha=0.3)
+
+
+def _save(fig, out_png: str | os.PathLike) -> Path:
+    try:
+        return atomic_write(out_png, lambda p: fig.savefig(p, format="png", dpi=120))
+    finally:
+        plt.close(fig)
+
+
+def plot_run_curve(metrics: dict, out_png: str | os.PathLike) -> Path:
+    """One run: each arm's eval curve, the prior as a dot at step 0, threshold and random lines."""
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    for arm in ("hil", "scratch"):
+        curve = metrics["curves"][arm]
+        ax.plot(
+            curve["steps"], curve["dist"], marker="o", ms=3, color=COLORS[arm], label=ARM_NAMES[arm]
+        )
+    ax.plot(
+        [0],
+        [metrics["prior_eval_dist"]],
+        "o",
+        ms=8,
+        color=COLORS["prior"],
+        label="prior (0 samples)",
+    )
+    _reference_lines(ax, metrics["threshold"], metrics["random_eval_dist"])
+    ax.set_title(f"{metrics['env_id']}, seed {metrics['seed']}")
+    ax.legend(fontsize="small")
+    return _save(fig, out_png)
+
+
+def _mean_curve(curves: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """Mean over seeds; where eval steps differ, on the union of steps inside their common span."""
+    curves = [(np.asarray(c["steps"], float), np.asarray(c["dist"], float)) for c in curves]
+    curves = [(s, d) for s, d in curves if len(s)]
+    if not curves:
+        return np.empty(0), np.empty(0)
+    if all(np.array_equal(s, curves[0][0]) for s, _ in curves):
+        return curves[0][0], np.mean([d for _, d in curves], axis=0)
+    grid = np.unique(np.concatenate([s for s, _ in curves]))
+    grid = grid[(grid >= max(s[0] for s, _ in curves)) & (grid <= min(s[-1] for s, _ in curves))]
+    return grid, np.mean([np.interp(grid, s, d) for s, d in curves], axis=0)
+
+
+def plot_multi_seed(runs: list[dict], out_png: str | os.PathLike) -> Path:
+    """Per-seed curves (thin) and their mean (thick) for each arm; one panel per swept value."""
+    groups = group_runs(runs)
+    fig, axes = plt.subplots(
+        1,
+        len(groups),
+        figsize=(7 * len(groups), 4.5),
+        squeeze=False,
+        sharey=True,
+        layout="constrained",
+    )
+    for ax, (swept, group) in zip(axes[0], groups, strict=True):
+        for arm in ("hil", "scratch"):
+            curves = [r["curves"][arm] for r in group]
+            for curve in curves:
+                ax.plot(curve["steps"], curve["dist"], lw=0.8, alpha=0.35, color=COLORS[arm])
+            steps, mean = _mean_curve(curves)
+            ax.plot(
+                steps,
+                mean,
+                lw=2.5,
+                color=COLORS[arm],
+                label=f"{ARM_NAMES[arm]} (mean of {len(group)})",
+            )
+        priors = [r["prior_eval_dist"] for r in group]
+        ax.plot([0] * len(priors), priors, "o", ms=4, alpha=0.5, color=COLORS["prior"])
+        ax.plot([0], [np.mean(priors)], "o", ms=8, color=COLORS["prior"], label="prior (0 samples)")
+        _reference_lines(
+            ax, group[0]["threshold"], float(np.mean([r["random_eval_dist"] for r in group]))
+        )
+        where = f"--{swept['flag']} {swept['value']}, " if swept else ""
+        ax.set_title(f"{group[0]['env_id']}, {where}seeds {[r['seed'] for r in group]}")
+        ax.legend(fontsize="small")
+    return _save(fig, out_png)

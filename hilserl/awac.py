@@ -1,0 +1,122 @@
+"""AWAC offline prior (Nair et al. 2020, "AWAC: Accelerating Online RL with Offline Datasets").
+
+Critics learn TD targets on the corrections; the actor regresses onto the correction actions with
+advantage weights ``exp((Q(s, a_corr) - Q(s, pi(s))) / beta)``, clipped at ``max_weight``. The
+result (actor, critics, target critics) is what online SAC continues from in the HIL-SERL arm.
+
+With expert-only data the advantages are small and the weights stay near 1, so the actor is close
+to behaviour cloning; the weighting matters once the data is mixed (the online AWAC objective).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import torch
+from torch.nn import functional as F
+
+from hilserl.nets import Actor, EnsembleCritic, polyak_
+from hilserl.replay import Batch, Replay
+
+
+@dataclass
+class AWACConfig:
+    steps: int = 10_000
+    batch_size: int = 256
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    gamma: float = 0.99
+    tau: float = 0.005
+    beta: float = 1.0  # advantage temperature; rewards are O(0.1) per step, so A/beta is O(0.1)
+    max_weight: float = 20.0  # clip exp(A/beta): one lucky Q estimate must not dominate a batch
+
+
+def td_target(
+    actor: Actor,
+    critic_target: EnsembleCritic,
+    batch: Batch,
+    gamma: float,
+    gen: torch.Generator,
+    alpha: float | torch.Tensor = 0.0,
+    subset: int | None = None,
+) -> torch.Tensor:
+    """``r + gamma (1 - terminated) (min Q_targ(s', a') - alpha log pi(a'|s'))``, a' ~ pi(s').
+
+    Time-outs (``truncated``) bootstrap like any other step. With ``subset`` the min is over that
+    many randomly chosen ensemble members (RLPD's REDQ-style target); else over all of them.
+    """
+    with torch.no_grad():
+        next_a, next_logp, _ = actor(batch.next_obs, gen)
+        q = critic_target(batch.next_obs, next_a)
+        if subset is not None and subset < q.shape[0]:
+            q = q[torch.randperm(q.shape[0], generator=gen)[:subset]]
+        v = q.min(0).values - alpha * next_logp
+        return batch.reward + gamma * (1.0 - batch.terminated) * v
+
+
+def critic_loss(critic: EnsembleCritic, batch: Batch, target: torch.Tensor) -> torch.Tensor:
+    """Sum over ensemble members of each member's mean squared TD error."""
+    q = critic(batch.obs, batch.action)
+    return (q - target.unsqueeze(0)).pow(2).mean(1).sum()
+
+
+def awac_actor_loss(
+    actor: Actor,
+    critic: EnsembleCritic,
+    batch: Batch,
+    beta: float,
+    max_weight: float,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Advantage-weighted regression of pi's deterministic action onto the batch's actions.
+
+    Returns (loss, weights). Q is the min over the ensemble, as in the TD target.
+    """
+    mean, _ = actor.dist_params(batch.obs)
+    pi_det = torch.tanh(mean)
+    with torch.no_grad():
+        adv = (
+            critic(batch.obs, batch.action).min(0).values - critic(batch.obs, pi_det).min(0).values
+        )
+        w = torch.exp(adv / beta).clamp(max=max_weight)
+    mse = F.mse_loss(pi_det, batch.action, reduction="none").sum(-1)
+    return (w * mse).mean(), w
+
+
+def train_prior(
+    replay: Replay,
+    actor: Actor,
+    critic: EnsembleCritic,
+    cfg: AWACConfig,
+    gen: torch.Generator,
+    on_step: Callable[[int, dict], None] | None = None,
+    log_every: int = 100,
+) -> tuple[Actor, EnsembleCritic, EnsembleCritic]:
+    """Fit the prior on the replay's corrections region only. Returns (actor, critic, target)."""
+    if replay.n_corr == 0:
+        raise ValueError("AWAC needs corrections to learn from")
+    critic_target = copy.deepcopy(critic).requires_grad_(False)
+    a_opt = torch.optim.Adam(actor.parameters(), lr=cfg.actor_lr)
+    c_opt = torch.optim.Adam(critic.parameters(), lr=cfg.critic_lr)
+    for step in range(1, cfg.steps + 1):
+        batch = replay.sample_corrections(cfg.batch_size)
+        c_loss = critic_loss(critic, batch, td_target(actor, critic_target, batch, cfg.gamma, gen))
+        c_opt.zero_grad(set_to_none=True)
+        c_loss.backward()
+        c_opt.step()
+        a_loss, w = awac_actor_loss(actor, critic, batch, cfg.beta, cfg.max_weight)
+        a_opt.zero_grad(set_to_none=True)
+        a_loss.backward()
+        a_opt.step()
+        polyak_(critic_target, critic, cfg.tau)
+        if on_step is not None and (step % log_every == 0 or step == cfg.steps):
+            on_step(
+                step,
+                {
+                    "critic_loss": c_loss.detach(),
+                    "actor_loss": a_loss.detach(),
+                    "weight_mean": w.mean(),
+                },
+            )
+    return actor, critic, critic_target

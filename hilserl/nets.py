@@ -1,0 +1,157 @@
+"""Networks shared by every learner: a tanh-squashed Gaussian actor and an ensemble of Q critics.
+
+The critics are one module holding all E members as stacked weight tensors, so the ensemble's
+forward pass is a few batched matmuls (``torch.baddbmm``) instead of E separate MLPs: the
+twin critics of SAC are E = 2, RLPD's ensemble is E = 10, and both cost one kernel per layer.
+All initialisation draws from a ``torch.Generator`` that the caller passes (no global RNG).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0  # the usual SAC clamp (CleanRL, SB3)
+_ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "gelu": nn.GELU, "silu": nn.SiLU}
+
+
+def activation(name: str) -> nn.Module:
+    if name not in _ACTIVATIONS:
+        raise ValueError(f"unknown activation {name!r}; choose from {sorted(_ACTIVATIONS)}")
+    return _ACTIVATIONS[name]()
+
+
+def _uniform_(t: torch.Tensor, bound: float, gen: torch.Generator) -> None:
+    with torch.no_grad():
+        t.uniform_(-bound, bound, generator=gen)
+
+
+def init_linear_(layer: nn.Linear, gen: torch.Generator, scale: float = 1.0) -> None:
+    """PyTorch's default Linear init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), drawn from ``gen``."""
+    bound = scale / math.sqrt(layer.in_features)
+    _uniform_(layer.weight, bound, gen)
+    _uniform_(layer.bias, bound, gen)
+
+
+class Actor(nn.Module):
+    """tanh-squashed Gaussian policy: ``forward(obs) -> (action, log_prob, deterministic_action)``.
+
+    The log-std head starts at ``log_std_init`` with near-zero weights, so a freshly primed policy
+    is near-deterministic and does not wander off its prior on the first online steps.
+    """
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: tuple[int, ...] = (256, 256),
+        act: str = "relu",
+        log_std_init: float = -3.0,
+        gen: torch.Generator | None = None,
+    ):
+        super().__init__()
+        gen = gen if gen is not None else torch.Generator().manual_seed(0)
+        layers: list[nn.Module] = []
+        width = obs_dim
+        for h in hidden:
+            lin = nn.Linear(width, h)
+            init_linear_(lin, gen)
+            layers += [lin, activation(act)]
+            width = h
+        self.trunk = nn.Sequential(*layers)
+        self.mean = nn.Linear(width, act_dim)
+        self.log_std = nn.Linear(width, act_dim)
+        init_linear_(self.mean, gen)
+        # small weights: the log-std is ~log_std_init everywhere until training moves it
+        init_linear_(self.log_std, gen, scale=1e-3)
+        with torch.no_grad():
+            self.log_std.bias.fill_(log_std_init)
+        self.obs_dim, self.act_dim = obs_dim, act_dim
+
+    def dist_params(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        h = self.trunk(obs)
+        return self.mean(h), self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def forward(
+        self, obs: torch.Tensor, gen: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        mean, log_std = self.dist_params(obs)
+        eps = torch.randn(mean.shape, generator=gen, dtype=mean.dtype, device=mean.device)
+        pre = mean + log_std.exp() * eps
+        return torch.tanh(pre), squashed_log_prob(pre, eps, log_std), torch.tanh(mean)
+
+    @torch.no_grad()
+    def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.mean(self.trunk(obs)))
+
+
+def squashed_log_prob(pre: torch.Tensor, eps: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """log pi(tanh(u)) for u = mean + std * eps, summed over action dims.
+
+    Gaussian log-density minus the tanh Jacobian,
+    log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)),
+    the form that stays finite for large |u| (as in SpinningUp / CleanRL).
+    """
+    gauss = -0.5 * eps.pow(2) - log_std - 0.5 * math.log(2 * math.pi)
+    jac = 2.0 * (math.log(2.0) - pre - F.softplus(-2.0 * pre))
+    return (gauss - jac).sum(-1)
+
+
+class EnsembleLinear(nn.Module):
+    """E independent linear layers applied to an (E, B, in) batch in one ``baddbmm``."""
+
+    def __init__(self, n: int, in_f: int, out_f: int, gen: torch.Generator):
+        super().__init__()
+        self.weight = nn.Parameter(torch.empty(n, in_f, out_f))
+        self.bias = nn.Parameter(torch.empty(n, 1, out_f))
+        bound = 1.0 / math.sqrt(in_f)
+        _uniform_(self.weight, bound, gen)
+        _uniform_(self.bias, bound, gen)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
+
+
+class EnsembleCritic(nn.Module):
+    """E critics Q_i(s, a); ``forward(obs, act) -> (E, B)``. LayerNorm after each hidden layer is
+    RLPD's fix for critic over-extrapolation when offline data dominates the replay."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        n: int = 2,
+        hidden: tuple[int, ...] = (256, 256),
+        act: str = "relu",
+        layer_norm: bool = False,
+        gen: torch.Generator | None = None,
+    ):
+        super().__init__()
+        if n < 2:
+            raise ValueError("the critic ensemble needs at least 2 members (twin Q)")
+        gen = gen if gen is not None else torch.Generator().manual_seed(0)
+        layers: list[nn.Module] = []
+        width = obs_dim + act_dim
+        for h in hidden:
+            layers.append(EnsembleLinear(n, width, h, gen))
+            if layer_norm:
+                # no affine: a shared gain would couple the members
+                layers.append(nn.LayerNorm(h, elementwise_affine=False))
+            layers.append(activation(act))
+            width = h
+        layers.append(EnsembleLinear(n, width, 1, gen))
+        self.net = nn.Sequential(*layers)
+        self.n = n
+
+    def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([obs, act], -1)
+        return self.net(x.unsqueeze(0).expand(self.n, *x.shape)).squeeze(-1)
+
+
+def polyak_(target: nn.Module, source: nn.Module, tau: float) -> None:
+    """target <- (1 - tau) target + tau source, for all parameters in one foreach kernel."""
+    with torch.no_grad():
+        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)

@@ -1,0 +1,101 @@
+"""Policies behind one call shape, ``act(obs, deterministic=True) -> action`` on a single
+observation (10,) or a batch (N, 10), so evaluation, rendering and the CLI treat the expert, a
+random policy and learned actors alike. Also the actor checkpoint format and its validated
+loader."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hilserl.env import ACT_DIM, ENV_ID, OBS_DIM
+from hilserl.io import ACTOR_FORMAT, RunFileError, read_json, safe_torch_load
+from hilserl.nets import Actor
+from scripted_expert import ScriptedExpert
+
+POLICY_NAMES = ("expert", "prior", "hil", "scratch", "random")
+
+
+class RandomPolicy:
+    """Uniform over the action box, from its own numpy Generator."""
+
+    def __init__(self, seed: int = 0):
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        shape = np.shape(obs)[:-1] + (ACT_DIM,)
+        return self.rng.uniform(-1.0, 1.0, shape).astype(np.float32)
+
+
+class TorchPolicy:
+    """A trained actor as a numpy policy."""
+
+    def __init__(self, actor: Actor, gen: torch.Generator | None = None):
+        self.actor, self.gen = actor, gen
+        self.device = next(actor.parameters()).device
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
+        a = self.actor.deterministic(x) if deterministic else self.actor(x, self.gen)[0]
+        return a.cpu().numpy()
+
+
+def actor_checkpoint(actor: Actor, cfg, extra: dict | None = None) -> dict:
+    """Everything needed to rebuild the actor: tensors plus plain metadata (weights_only-safe)."""
+    return {
+        "format": ACTOR_FORMAT,
+        "env_id": cfg.env_id,
+        "obs_dim": actor.obs_dim,
+        "act_dim": actor.act_dim,
+        "hidden": [int(h) for h in cfg.hidden],
+        "activation": cfg.activation,
+        "state_dict": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
+        **(extra or {}),
+    }
+
+
+def load_actor(path: str | Path, expect_env_id: str | None = None) -> Actor:
+    """Rebuild an actor from ``actor_checkpoint`` output, refusing foreign or mismatched files."""
+    ck = safe_torch_load(path)
+    if not isinstance(ck, dict) or ck.get("format") != ACTOR_FORMAT:
+        raise RunFileError(f"{path} is not a hilserl actor checkpoint")
+    if expect_env_id is not None and ck.get("env_id") != expect_env_id:
+        raise RunFileError(f"{path} was trained on {ck.get('env_id')!r}, not {expect_env_id!r}")
+    if (ck.get("obs_dim"), ck.get("act_dim")) != (OBS_DIM, ACT_DIM):
+        raise RunFileError(f"{path} has obs/act dims {ck.get('obs_dim')}/{ck.get('act_dim')}")
+    try:
+        actor = Actor(OBS_DIM, ACT_DIM, tuple(ck["hidden"]), ck["activation"])
+        actor.load_state_dict(ck["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        msg = str(e).splitlines()[0][:160]
+        raise RunFileError(
+            f"{path}: weights do not match the recorded architecture ({msg})"
+        ) from None
+    for name, t in actor.state_dict().items():
+        if not torch.isfinite(t).all():
+            raise RunFileError(f"{path}: non-finite values in {name}")
+    return actor.eval()
+
+
+def load_policy(name: str, run_dir: str | Path | None = None, seed: int = 0):
+    """A policy by name: ``expert`` and ``random`` need no run; ``prior``, ``hil`` and ``scratch``
+    load ``<run_dir>/<name>_actor.pt`` (validated against the run's config)."""
+    if name not in POLICY_NAMES:
+        raise ValueError(f"unknown policy {name!r}; choose from {', '.join(POLICY_NAMES)}")
+    if name == "expert":
+        return ScriptedExpert()
+    if name == "random":
+        return RandomPolicy(seed)
+    if run_dir is None:
+        raise ValueError(f"policy {name!r} needs --run DIR (a finished `hilserl run` folder)")
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RunFileError(f"run directory not found: {run_dir}")
+    cfg_path = run_dir / "config.json"
+    if not cfg_path.is_file():
+        raise RunFileError(f"not a run directory (no config.json): {run_dir}")
+    env_id = read_json(cfg_path).get("env_id", ENV_ID)
+    return TorchPolicy(load_actor(run_dir / f"{name}_actor.pt", expect_env_id=env_id))

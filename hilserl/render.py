@@ -1,0 +1,290 @@
+"""Offscreen video of policy rollouts: one H.264 MP4, policies side by side.
+
+Each policy gets its own ``PusherReachEnv``, reset with the same seed as the others (so every panel
+chases the same target), and acts deterministically. Frames come from ``mujoco.Renderer`` on the
+fixed ``top`` camera with shadows and reflections switched off (MuJoCo's scene enables both by
+default, and neither shows anything on this flat, shadowless scene). Text is drawn with Pillow's
+bundled default font, so no system fonts are needed.
+
+Per seed the video holds ``episode_steps + 1`` frames (the reset state, then one per control step,
+at ``fps`` = 50 that is real time) and then ``round(hold_s * fps)`` frames of a title card: the last
+frame dimmed, with the seed, the final distance and success or failure per panel.
+
+Headless rendering: importing ``hilserl`` sets ``MUJOCO_GL=egl`` on a Linux machine without a
+display. Where EGL is unavailable (no GPU driver, no libEGL), run with ``MUJOCO_GL=osmesa``
+(Mesa's software rasteriser; needs libosmesa) -- slower, but it needs nothing but the CPU.
+
+The MP4 is written with imageio's ffmpeg plugin and the ffmpeg binary that imageio-ffmpeg bundles,
+as ``yuv420p`` (the pixel format every player decodes), to a temporary file in the target folder
+that replaces ``out`` only once complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+import uuid
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Protocol
+
+import imageio.v2 as imageio
+import mujoco
+import numpy as np
+from PIL import Image, ImageDraw, ImageFont
+
+from hilserl.env import ACT_DIM, PusherReachEnv
+
+__all__ = ["HOLD_S", "Policy", "render_rollouts"]
+
+HOLD_S = 0.5  # title-card freeze after each episode (s)
+# x264 constant rate factor: visually clean on flat colours, ~25 kB per 320 px panel-episode
+CRF = 20
+_DIM = 0.35  # brightness of the frozen frame behind the title card
+_PANEL_BG = (0, 0, 0, 150)  # translucent box behind overlay text
+_GOOD = (120, 235, 140)
+_BAD = (255, 150, 130)
+_WHITE = (255, 255, 255)
+
+
+class Policy(Protocol):
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray: ...
+
+
+@lru_cache(maxsize=8)
+def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
+    # Pillow >= 10.1 embeds a scalable font (Aileron), so no system font is needed; it has no
+    # em dash glyph (it draws a box), so the text here keeps to Latin-1
+    return ImageFont.load_default(size=size)
+
+
+def _make_renderer(env: PusherReachEnv, width: int, height: int) -> mujoco.Renderer:
+    renderer = mujoco.Renderer(env.model, height=height, width=width)
+    # mjv_updateScene leaves scene.flags alone, so setting them once holds for every frame
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+    renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+    return renderer
+
+
+def _text_block(
+    draw: ImageDraw.ImageDraw,
+    xy: tuple[int, int],
+    lines: Sequence[tuple[str, tuple[int, int, int]]],
+    font: Any,
+    pad: int,
+) -> None:
+    """Lines of text at ``xy`` (top-left) over one translucent box."""
+    x, y = xy
+    step = font.size + pad
+    width = max(draw.textlength(text, font=font) for text, _ in lines)
+    draw.rectangle((x, y, x + width + 2 * pad, y + len(lines) * step + pad), fill=_PANEL_BG)
+    for i, (text, colour) in enumerate(lines):
+        draw.text((x + pad, y + pad + i * step), text, font=font, fill=colour)
+
+
+def _overlay(
+    pixels: np.ndarray, name: str, seed: int, t: int, steps: int, dist: float, radius: float
+) -> np.ndarray:
+    """Panel label, live fingertip-to-target distance and the step counter."""
+    img = Image.fromarray(pixels)
+    draw = ImageDraw.Draw(img, "RGBA")  # RGBA mode blends the translucent boxes
+    size = max(10, img.height // 20)
+    font, pad = _font(size), max(2, size // 4)
+    colour = _GOOD if dist < radius else _WHITE
+    _text_block(draw, (pad, pad), [(name, _WHITE), (f"d = {dist:.3f} m", colour)], font, pad)
+    footer = [(f"seed {seed}  step {t}/{steps}", _WHITE)]
+    _text_block(draw, (pad, img.height - 2 * pad - size - pad), footer, font, pad)
+    return np.asarray(img)
+
+
+def _title_card(pixels: np.ndarray, name: str, seed: int, dist: float, success: bool) -> np.ndarray:
+    """The episode's last frame, dimmed, with its outcome centred over it."""
+    img = Image.fromarray((pixels * _DIM).astype(np.uint8))
+    draw = ImageDraw.Draw(img)
+    outcome = "success" if success else "fail"
+    lines = [
+        (name, _WHITE),
+        (f"seed {seed}", _WHITE),
+        (f"final distance {dist:.3f} m", _WHITE),
+        (outcome, _GOOD if success else _BAD),
+    ]
+    size = max(10, img.height // 18)
+    while (
+        size > 8 and max(draw.textlength(s, font=_font(size)) for s, _ in lines) > 0.92 * img.width
+    ):
+        size -= 1  # a long policy name shrinks the card's text rather than being clipped
+    font, step = _font(size), int(size * 1.4)
+    y = (img.height - step * len(lines)) // 2
+    for i, (line, colour) in enumerate(lines):
+        x = (img.width - draw.textlength(line, font=font)) / 2
+        draw.text((x, y + i * step), line, font=font, fill=colour)
+    return np.asarray(img)
+
+
+def _side_by_side(panels: Sequence[np.ndarray]) -> np.ndarray:
+    frame = np.concatenate(panels, axis=1)
+    w = panels[0].shape[1]
+    for i in range(1, len(panels)):
+        frame[:, i * w] = 0  # a 1 px divider inside the panel keeps the width n * w
+    return frame
+
+
+class _Panel:
+    """One policy on its own env and renderer: the state of one column of the video."""
+
+    def __init__(self, name: str, policy: Policy, env: PusherReachEnv, width: int, height: int):
+        self.name, self.policy, self.env = name, policy, env
+        self.renderer = _make_renderer(env, width, height)
+        self.camera = env.camera_name or "top"
+        self.render_seconds, self.renders = 0.0, 0
+
+    def reset(self, seed: int) -> None:
+        self.seed, self.t = seed, 0
+        self.obs, _ = self.env.reset(seed=seed)
+        self.dist = self.env.distance()
+        self.success = self.dist < self.env.success_radius
+        self.done = False
+
+    def step(self) -> None:
+        if self.done:
+            return  # a finished panel keeps showing its last state
+        action = self.policy.act(self.obs, deterministic=True)
+        action = np.asarray(action, dtype=np.float32).reshape(ACT_DIM)
+        self.obs, _, terminated, truncated, info = self.env.step(action)
+        self.dist, self.success = float(info["distance"]), bool(info["is_success"])
+        self.done = bool(terminated or truncated)
+        self.t += 1
+
+    def snapshot(self) -> np.ndarray:
+        t0 = time.perf_counter()
+        self.renderer.update_scene(self.env.data, camera=self.camera)
+        self.pixels = self.renderer.render()
+        self.render_seconds += time.perf_counter() - t0
+        self.renders += 1
+        return self.pixels
+
+    def live(self) -> np.ndarray:
+        env = self.env
+        return _overlay(
+            self.snapshot(),
+            self.name,
+            self.seed,
+            self.t,
+            env.episode_steps,
+            self.dist,
+            env.success_radius,
+        )
+
+    def card(self) -> np.ndarray:
+        return _title_card(self.pixels, self.name, self.seed, self.dist, self.success)
+
+    def close(self) -> None:
+        self.renderer.close()
+        self.env.close()
+
+
+def render_rollouts(
+    policies: Mapping[str, Policy],
+    seeds: Sequence[int],
+    out: str | os.PathLike,
+    width: int = 320,
+    height: int = 320,
+    fps: int = 50,
+    env_kwargs: Mapping[str, Any] | None = None,
+    hold_s: float = HOLD_S,
+    crf: int = CRF,
+) -> dict[str, Any]:
+    """Roll out every policy on every seed and write one MP4 with the policies side by side.
+
+    ``width`` and ``height`` are one panel's size and must be even (yuv420p subsamples chroma 2x2).
+    ``env_kwargs`` go to each ``PusherReachEnv``. An existing ``out`` is replaced; whether that is
+    allowed is the caller's decision.
+
+    Returns ``path``, ``frames`` written, ``seconds`` of video, ``width``/``height`` of the video,
+    ``render_fps`` (rendered video frames -- title-card repeats not counted -- per wall-clock
+    second, simulation, drawing and encoding included), ``mujoco_fps`` (panel renders per second
+    spent in MuJoCo's renderer alone), ``bytes`` of the file, and
+    ``final_distance`` / ``success`` as ``{policy: {seed: value}}``.
+    """
+    if not policies:
+        raise ValueError("need at least one policy")
+    if len(seeds) == 0:
+        raise ValueError("need at least one seed")
+    if width < 2 or height < 2 or width % 2 or height % 2:
+        raise ValueError(f"panel width and height must be even and >= 2, got {width}x{height}")
+    if fps <= 0 or hold_s < 0:
+        raise ValueError("fps must be > 0 and hold_s >= 0")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # the env sizes its model's offscreen framebuffer to width x height
+    kwargs = {**(env_kwargs or {}), "render_mode": "rgb_array", "width": width, "height": height}
+    hold_frames = round(hold_s * fps)
+    final_distance: dict[str, dict[int, float]] = {name: {} for name in policies}
+    success: dict[str, dict[int, bool]] = {name: {} for name in policies}
+    # a fresh name beside ``out`` (os.replace must not cross filesystems) that ffmpeg creates,
+    # so the file gets the umask's permissions rather than mkstemp's 0600
+    tmp = out.with_name(f".{out.stem}.{uuid.uuid4().hex[:12]}.tmp.mp4")
+    panels: list[_Panel] = []
+    writer = None
+    frames = rendered = 0
+    try:
+        for name, policy in policies.items():
+            panels.append(_Panel(name, policy, PusherReachEnv(**kwargs), width, height))
+        start = time.perf_counter()  # the clock covers rollouts, drawing and encoding, not setup
+        writer = imageio.get_writer(
+            tmp,
+            format="FFMPEG",
+            mode="I",
+            fps=fps,
+            codec="libx264",
+            quality=None,  # rate set by -crf below instead of imageio's 0-10 scale
+            pixelformat="yuv420p",
+            macro_block_size=2,  # sizes are validated even, so ffmpeg never rescales
+            ffmpeg_log_level="error",
+            output_params=["-crf", str(crf), "-movflags", "+faststart"],
+        )
+        for seed in map(int, seeds):
+            for panel in panels:
+                panel.reset(seed)
+            while True:
+                writer.append_data(_side_by_side([panel.live() for panel in panels]))
+                frames += 1
+                rendered += 1
+                if all(panel.done for panel in panels):
+                    break
+                for panel in panels:
+                    panel.step()
+            card = _side_by_side([panel.card() for panel in panels])
+            for _ in range(hold_frames):
+                writer.append_data(card)
+            frames += hold_frames
+            for panel in panels:
+                final_distance[panel.name][seed] = panel.dist
+                success[panel.name][seed] = panel.success
+        writer.close()  # ffmpeg finishes the file here; its errors surface
+        wall = time.perf_counter() - start
+        os.replace(tmp, out)
+    finally:
+        if writer is not None:
+            # imageio's __exit__ skips close() on an exception and leaves ffmpeg running; close
+            # here (a no-op after success) so the partial file is gone before we return
+            with contextlib.suppress(Exception):
+                writer.close()
+        for panel in panels:
+            panel.close()
+        tmp.unlink(missing_ok=True)
+    render_seconds = sum(panel.render_seconds for panel in panels)
+    return {
+        "path": str(out),
+        "frames": frames,
+        "seconds": frames / fps,
+        "width": width * len(panels),
+        "height": height,
+        "render_fps": rendered / wall,
+        "mujoco_fps": sum(panel.renders for panel in panels) / render_seconds,
+        "bytes": out.stat().st_size,
+        "final_distance": final_distance,
+        "success": success,
+    }

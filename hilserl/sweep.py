@@ -1,0 +1,177 @@
+"""``hilserl sweep``: the same ``run`` per training seed (and per value of one swept flag), on a
+local process pool or as Ray tasks, then the report.
+
+Resumable by construction: a job whose ``metrics.json`` exists is skipped; a job with saved
+state but no metrics (interrupted, crashed) resumes from its last eval point; every artefact is
+written atomically by ``run``, so an interrupted sweep loses at most the work since each job's
+last eval.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import multiprocessing as mp
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from hilserl.config import RunConfig
+
+
+def job_dir(out: Path, seed: int, swept: str = "", value=None) -> Path:
+    return (out / f"{swept}{value}" if swept else out) / f"seed{seed}"
+
+
+def plan(base: RunConfig, seeds, out: Path, swept: str = "", values=None) -> list[RunConfig]:
+    """One resolved config per (value, seed). Jobs run with one torch thread each."""
+    if not seeds:
+        raise ValueError("--seeds needs at least one seed")
+    if len(set(seeds)) != len(seeds):
+        raise ValueError("--seeds has duplicates")
+    field = swept.replace("-", "_")
+    if swept:
+        if field not in {f.name for f in dataclasses.fields(RunConfig)}:
+            raise ValueError(f"unknown flag to sweep: --{swept}")
+        if not values:
+            raise ValueError(f"sweeping --{swept} needs values")
+    jobs = []
+    for value in values if swept else [None]:
+        for s in seeds:
+            changes = {
+                "seed": s,
+                "out": str(job_dir(out, s, swept, value)),
+                "quiet": True,
+                "video": False,
+                "swept": swept,
+            }
+            if swept:
+                changes[field] = value
+            cfg = dataclasses.replace(base, **changes).resolved()
+            cfg.validate()
+            jobs.append(cfg)
+    return jobs
+
+
+def status(cfg: RunConfig) -> str:
+    d = Path(cfg.out)
+    if (d / "metrics.json").is_file():
+        return "finished"
+    if (d / "config.json").is_file():
+        return "partial"
+    return "new"
+
+
+def run_job(cfg_dict: dict) -> dict:
+    """Worker entry point (a plain function of plain data, so it pickles for any backend)."""
+    import torch
+
+    from hilserl.experiment import run
+
+    cfg = RunConfig(**cfg_dict)
+    torch.set_num_threads(cfg.torch_threads)
+    Path(cfg.out).mkdir(parents=True, exist_ok=True)
+    t = time.perf_counter()
+    with open(Path(cfg.out) / "log.txt", "a") as log, contextlib.redirect_stdout(log):
+        m = run(cfg)
+    return {
+        "out": cfg.out,
+        "seed": cfg.seed,
+        "wall": time.perf_counter() - t,
+        "hil": m["hil_steps_to_threshold"],
+        "scratch": m["scratch_steps_to_threshold"],
+    }
+
+
+def _prepare(cfg: RunConfig) -> RunConfig | None:
+    st = status(cfg)
+    if st == "finished":
+        return None
+    if st == "partial" and (Path(cfg.out) / "state").is_dir():
+        return dataclasses.replace(cfg, resume=True)
+    return dataclasses.replace(cfg, force=True)
+
+
+def sweep(
+    base: RunConfig,
+    seeds,
+    out: Path,
+    workers: int = 2,
+    backend: str = "local",
+    ray_address: str | None = None,
+    swept_flag: str | None = None,
+    swept_values=None,
+) -> dict:
+    from tqdm import tqdm
+
+    from eval.ledger import write_report
+
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    if backend not in ("local", "ray"):
+        raise ValueError(f"--backend must be local or ray, got {backend!r}")
+    jobs = plan(base, seeds, out, swept_flag or "", swept_values)
+    todo = [(c, p) for c in jobs if (p := _prepare(c)) is not None]
+    print(
+        f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already finished, "
+        f"{len(todo)} to run on {backend} ({workers} workers)",
+        flush=True,
+    )
+    t0 = time.perf_counter()
+    bar = tqdm(
+        total=len(jobs),
+        initial=len(jobs) - len(todo),
+        desc="sweep",
+        file=sys.stderr,
+        disable=base.quiet or not sys.stderr.isatty(),
+    )
+    results = []
+    try:
+        if backend == "ray":
+            results = _run_ray(todo, ray_address, bar)
+        elif todo:
+            ctx = mp.get_context("spawn")  # fresh interpreters: no forked torch/OpenMP state
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                futs = [pool.submit(run_job, dataclasses.asdict(p)) for _, p in todo]
+                for f in as_completed(futs):
+                    results.append(f.result())
+                    bar.update(1)
+    except KeyboardInterrupt:
+        bar.close()
+        done = [c.out for c in jobs if status(c) == "finished"]
+        print(
+            f"sweep interrupted: {len(done)}/{len(jobs)} runs finished and kept; rerun the "
+            "same command to resume the rest",
+            file=sys.stderr,
+        )
+        raise
+    bar.close()
+    wall = time.perf_counter() - t0
+    for r in sorted(results, key=lambda r: r["out"]):
+        print(f"  {r['out']}: HIL-SERL {r['hil']}, scratch {r['scratch']} ({r['wall']:.0f} s)")
+    print(f"sweep wall-clock: {wall:.1f} s for {len(todo)} runs")
+    paths = write_report([out], out / "report")
+    print(paths["txt"].read_text(), end="")
+    print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
+    return {"wall": wall, "results": results, "report": paths}
+
+
+def _run_ray(todo, address: str | None, bar) -> list[dict]:
+    try:
+        import ray
+    except ImportError:
+        raise ValueError(
+            "the ray backend needs the optional extra: pip install 'hilserl[ray]'"
+        ) from None
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    task = ray.remote(num_cpus=1)(run_job)
+    refs = [task.remote(dataclasses.asdict(p)) for _, p in todo]
+    results = []
+    pending = list(refs)
+    while pending:
+        ready, pending = ray.wait(pending, num_returns=1)
+        results.append(ray.get(ready[0]))
+        bar.update(1)
+    return results

@@ -1,0 +1,217 @@
+"""Networks, replay and losses: small hand-checkable cases."""
+
+import copy
+import math
+
+import pytest
+import torch
+from torch.distributions import Normal, TransformedDistribution
+from torch.distributions.transforms import TanhTransform
+
+from hilserl.awac import awac_actor_loss, critic_loss, td_target
+from hilserl.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
+from hilserl.replay import Batch, Replay
+from hilserl.sac import SAC, SACConfig, bc_loss
+
+
+def gen(seed=0):
+    return torch.Generator().manual_seed(seed)
+
+
+def test_squashed_log_prob_matches_torch_tanh_transformed_normal():
+    g = gen()
+    mean = torch.randn(1000, 2, generator=g) * 2
+    log_std = torch.randn(1000, 2, generator=g).clamp(-3, 1)
+    eps = torch.randn(1000, 2, generator=g)
+    pre = mean + log_std.exp() * eps
+    ours = squashed_log_prob(pre, eps, log_std)
+    ref = TransformedDistribution(Normal(mean, log_std.exp()), [TanhTransform()])
+    a = torch.tanh(pre).clamp(-1 + 1e-6, 1 - 1e-6)
+    ok = a.abs() < 0.999  # the reference's atanh is unstable near the bounds; ours is not
+    ok = ok.all(-1)
+    assert torch.allclose(ours[ok], ref.log_prob(a).sum(-1)[ok], atol=2e-3)
+    assert torch.isfinite(
+        squashed_log_prob(torch.full((1, 2), 30.0), torch.zeros(1, 2), torch.zeros(1, 2))
+    ).all()
+
+
+def test_squashed_log_prob_integrates_to_one_monte_carlo():
+    # E_{a~uniform[-1,1]^2}[pi(a)] * 4 = 1 for a proper density on the box
+    actor = Actor(3, 2, (16,), log_std_init=-0.5, gen=gen())
+    obs = torch.zeros(1, 3)
+    mean, log_std = actor.dist_params(obs)
+    a = torch.rand(400_000, 2, generator=gen(1)) * 2 - 1
+    a = a.clamp(-0.999999, 0.999999)
+    pre = torch.atanh(a)
+    eps = (pre - mean) / log_std.exp()
+    dens = squashed_log_prob(pre, eps, log_std.expand_as(pre)).exp()
+    assert (dens.mean() * 4).item() == pytest.approx(1.0, abs=0.03)
+
+
+def test_actor_outputs_and_small_initial_std():
+    actor = Actor(10, 2, (32, 32), log_std_init=-3.0, gen=gen())
+    obs = torch.randn(64, 10, generator=gen(2))
+    a, logp, det = actor(obs, gen(3))
+    assert a.shape == det.shape == (64, 2) and logp.shape == (64,)
+    assert (a.abs() < 1).all() and (det.abs() < 1).all()
+    _, log_std = actor.dist_params(obs)
+    assert log_std.exp().max() < 0.06  # near-deterministic at start
+    assert torch.allclose(actor.deterministic(obs), det)
+
+
+def test_same_generator_seed_same_networks():
+    a1, a2 = Actor(10, 2, gen=gen(5)), Actor(10, 2, gen=gen(5))
+    c1, c2 = EnsembleCritic(10, 2, gen=gen(5)), EnsembleCritic(10, 2, gen=gen(5))
+    for x, y in zip(
+        list(a1.parameters()) + list(c1.parameters()),
+        list(a2.parameters()) + list(c2.parameters()),
+        strict=True,
+    ):
+        assert torch.equal(x, y)
+
+
+def test_ensemble_members_are_independent_mlps():
+    c = EnsembleCritic(4, 2, n=3, hidden=(8,), layer_norm=True, gen=gen())
+    obs, act = torch.randn(5, 4), torch.randn(5, 2)
+    q = c(obs, act)
+    assert q.shape == (3, 5)
+    assert not torch.allclose(q[0], q[1])
+    # member 1 by hand: linear -> layernorm -> relu -> linear
+    w0, b0 = c.net[0].weight[1], c.net[0].bias[1]
+    w1, b1 = c.net[3].weight[1], c.net[3].bias[1]
+    h = torch.relu(torch.nn.functional.layer_norm(torch.cat([obs, act], 1) @ w0 + b0, (8,)))
+    assert torch.allclose(q[1], (h @ w1 + b1).squeeze(-1), atol=1e-6)
+
+
+def test_polyak():
+    a, b = torch.nn.Linear(2, 2), torch.nn.Linear(2, 2)
+    before = copy.deepcopy(a)
+    polyak_(a, b, 0.1)
+    for p, p0, s in zip(a.parameters(), before.parameters(), b.parameters(), strict=True):
+        assert torch.allclose(p, 0.9 * p0 + 0.1 * s)
+
+
+def batch(n=8, terminated=0.0, truncated=0.0, seed=0):
+    g = gen(seed)
+    return Batch(
+        torch.randn(n, 10, generator=g),
+        torch.rand(n, 2, generator=g) * 2 - 1,
+        torch.randn(n, generator=g),
+        torch.randn(n, 10, generator=g),
+        torch.full((n,), terminated),
+        torch.full((n,), truncated),
+    )
+
+
+def test_td_target_bootstraps_through_timeouts_not_terminations():
+    actor, critic = Actor(10, 2, gen=gen()), EnsembleCritic(10, 2, gen=gen(1))
+    b_term = batch(terminated=1.0)
+    assert torch.allclose(td_target(actor, critic, b_term, 0.99, gen()), b_term.reward)
+    b_trunc = batch(truncated=1.0)
+    g1, g2 = gen(7), gen(7)
+    y = td_target(actor, critic, b_trunc, 0.99, g1, alpha=0.1)
+    a, logp, _ = actor(b_trunc.next_obs, g2)
+    v = critic(b_trunc.next_obs, a).min(0).values - 0.1 * logp
+    assert torch.allclose(y, b_trunc.reward + 0.99 * v, atol=1e-6)
+
+
+def test_critic_loss_is_sum_of_member_mses():
+    critic = EnsembleCritic(10, 2, n=2, gen=gen())
+    b = batch()
+    y = torch.randn(8)
+    q = critic(b.obs, b.action)
+    manual = ((q[0] - y) ** 2).mean() + ((q[1] - y) ** 2).mean()
+    assert torch.allclose(critic_loss(critic, b, y), manual)
+
+
+def test_awac_weights_are_exp_advantage_over_beta_clipped():
+    actor, critic = Actor(10, 2, gen=gen()), EnsembleCritic(10, 2, gen=gen(1))
+    b = batch(n=64)
+    _, w = awac_actor_loss(actor, critic, b, beta=0.01, max_weight=3.0)
+    det = actor.deterministic(b.obs)
+    adv = critic(b.obs, b.action).min(0).values - critic(b.obs, det).min(0).values
+    assert torch.allclose(w, torch.exp(adv.detach() / 0.01).clamp(max=3.0), rtol=1e-5)
+    assert w.max() <= 3.0
+
+
+def test_bc_loss_zero_on_own_actions():
+    actor = Actor(10, 2, gen=gen())
+    b = batch()
+    b = b._replace(action=actor.deterministic(b.obs))
+    assert bc_loss(actor, b).item() == pytest.approx(0.0, abs=1e-10)
+
+
+def fill(replay, n, value):
+    for i in range(n):
+        v = value + i
+        replay.add(torch.full((10,), float(v)), torch.zeros(2), v, torch.zeros(10), 0.0, 1.0)
+
+
+def test_corrections_survive_a_full_wrap_of_the_online_region():
+    rp = Replay(10, 2, corr_capacity=5, online_capacity=7, seed=0)
+    rp.add_corrections(
+        torch.full((5, 10), -1.0),
+        torch.zeros(5, 2),
+        torch.full((5,), -1.0),
+        torch.zeros(5, 10),
+        torch.zeros(5),
+    )
+    fill(rp, 7 * 3 + 2, 100)  # three full wraps and a bit
+    assert rp.n_corr == 5 and rp.n_online == 7 and len(rp) == 12
+    corr = rp.corrections()
+    assert (corr.reward == -1).all()
+    online = rp.data[5:, 10 + 2]  # reward column of the ring: only the newest 7 remain
+    assert sorted(online.tolist()) == list(range(100 + 16, 100 + 23))
+
+
+def test_terminated_and_truncated_stored_apart():
+    rp = Replay(10, 2, 0, 4, seed=0)
+    rp.add(torch.zeros(10), torch.zeros(2), 1.0, torch.zeros(10), True, False)
+    rp.add(torch.zeros(10), torch.zeros(2), 2.0, torch.zeros(10), False, True)
+    b = rp.split(rp.data[:2])
+    assert b.terminated.tolist() == [1.0, 0.0] and b.truncated.tolist() == [0.0, 1.0]
+
+
+def test_symmetric_sampling_is_half_and_half():
+    rp = Replay(10, 2, corr_capacity=100, online_capacity=1000, seed=0)
+    rp.add_corrections(
+        torch.zeros(100, 10),
+        torch.zeros(100, 2),
+        torch.full((100,), -1.0),
+        torch.zeros(100, 10),
+        torch.zeros(100),
+    )
+    fill(rp, 1000, 0)
+    idx = rp.sample_indices(256, corr_fraction=0.5)
+    assert (idx < 100).sum() == 128 and (idx >= 100).sum() == 128
+    uniform = rp.sample_indices(20_000)
+    frac = (uniform < 100).float().mean().item()
+    assert frac == pytest.approx(100 / 1100, abs=0.01)  # uniform: corrections are ~9% only
+
+
+def test_sampling_reproducible_from_the_buffer_generator():
+    def make():
+        rp = Replay(10, 2, 0, 50, seed=3)
+        fill(rp, 50, 0)
+        return rp
+
+    assert torch.equal(make().sample_indices(32), make().sample_indices(32))
+    rp = make()
+    state = rp.state_dict()
+    first = rp.sample_indices(32)
+    rp.load_state_dict(state)
+    assert torch.equal(rp.sample_indices(32), first)
+
+
+def test_sac_update_fits_a_fixed_batch_and_auto_alpha_moves():
+    actor, critic = (
+        Actor(10, 2, (64, 64), gen=gen()),
+        EnsembleCritic(10, 2, hidden=(64, 64), gen=gen(1)),
+    )
+    sac = SAC(actor, critic, copy.deepcopy(critic), SACConfig(auto_alpha=True, alpha=0.1), gen(2))
+    b = batch(n=128, terminated=1.0)  # targets are the rewards: a plain regression
+    first = sac.update(b)["losses/critic"].item()
+    for _ in range(300):
+        info = sac.update(b)
+    assert info["losses/critic"].item() < 0.2 * first
+    assert not math.isclose(sac.alpha.item(), 0.1)
