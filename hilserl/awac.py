@@ -18,6 +18,7 @@ import torch
 from torch.nn import functional as F
 
 from hilserl.nets import Actor, EnsembleCritic, polyak_
+from hilserl.optim import flat_adam
 from hilserl.replay import Batch, Replay
 
 
@@ -97,16 +98,16 @@ def train_prior(
     if replay.n_corr == 0:
         raise ValueError("AWAC needs corrections to learn from")
     critic_target = copy.deepcopy(critic).requires_grad_(False)
-    a_opt = torch.optim.Adam(actor.parameters(), lr=cfg.actor_lr)
-    c_opt = torch.optim.Adam(critic.parameters(), lr=cfg.critic_lr)
+    a_opt = flat_adam(actor, cfg.actor_lr)
+    c_opt = flat_adam(critic, cfg.critic_lr)
     for step in range(1, cfg.steps + 1):
         batch = replay.sample_corrections(cfg.batch_size)
         c_loss = critic_loss(critic, batch, td_target(actor, critic_target, batch, cfg.gamma, gen))
-        c_opt.zero_grad(set_to_none=True)
+        c_opt.zero_grad()
         c_loss.backward()
         c_opt.step()
         a_loss, w = awac_actor_loss(actor, critic, batch, cfg.beta, cfg.max_weight)
-        a_opt.zero_grad(set_to_none=True)
+        a_opt.zero_grad()
         a_loss.backward()
         a_opt.step()
         polyak_(critic_target, critic, cfg.tau)

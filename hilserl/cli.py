@@ -258,6 +258,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     from hilserl.experiment import Interrupted, NumericalFault
+    from hilserl.sweep import SweepFailed
 
     parser = build_parser()
     ns = parser.parse_args(argv)
@@ -273,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     except NumericalFault as e:
         print(f"{prog}: error: {e}; the last good checkpoint is kept", file=sys.stderr)
         return 1
-    except (CliError, ValueError, OSError) as e:
+    except (CliError, ValueError, OSError, SweepFailed) as e:
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"{prog}: error: {msg}", file=sys.stderr)
         return EXIT_USAGE

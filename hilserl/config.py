@@ -35,9 +35,9 @@ class RunConfig:
     out: str = opt("", "run directory (default runs/seed<SEED>)")
     env_id: str = opt(ENV_ID, "gymnasium id of the task")
     corr_episodes: int = opt(60, "expert correction episodes (the only data the prior sees)")
-    prior_steps: int = opt(10_000, "AWAC gradient steps on the corrections")
+    prior_steps: int = opt(5_000, "AWAC gradient steps on the corrections")
     hil_steps: int = opt(5_000, "online env steps for the HIL-SERL arm")
-    scratch_steps: int = opt(15_000, "online env steps for the from-scratch arm")
+    scratch_steps: int = opt(10_000, "online env steps for the from-scratch arm")
     eval_interval: int = opt(1_000, "online steps between evaluations")
     eval_episodes: int = opt(30, "held-out rollouts pooled per evaluation")
     threshold: float = opt(0.10, "samples-to-threshold: eval mean final distance below this (m)")
@@ -161,6 +161,23 @@ class RunConfig:
         if self.intervene_patience < 1 or self.intervene_steps < 1:
             raise ValueError("--intervene-patience and --intervene-steps must be >= 1")
         check_seed_sets(self)
+        check_env_id(self.env_id)
+
+
+def check_env_id(env_id: str) -> None:
+    """The id must be registered and have pusher_reach's spaces (the expert reads its obs)."""
+    import gymnasium as gym
+
+    from hilserl.env import ACT_DIM, OBS_DIM
+
+    if env_id not in gym.registry:
+        raise ValueError(f"unknown env id {env_id!r}; registered hilserl ids: "
+                         + ", ".join(k for k in gym.registry if k.startswith("hilserl/")))
+    env = gym.make(env_id)
+    shapes = env.observation_space.shape, env.action_space.shape
+    env.close()
+    if shapes != ((OBS_DIM,), (ACT_DIM,)):
+        raise ValueError(f"env {env_id!r} has obs/action shapes {shapes}, not pusher_reach's")
 
 
 def seed_sets(cfg: RunConfig) -> dict[str, range]:

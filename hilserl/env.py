@@ -45,6 +45,11 @@ TARGET_MAX_RADIUS = 0.20  # inside the 0.21 m reach, as Reacher
 
 OBS_DIM = 10
 ACT_DIM = 2
+# Typical magnitude of each observation component; the networks divide by it. Joint velocities
+# reach +-15 rad/s while target and offsets are ~0.1 m, and unscaled they swamp the first layer:
+# behaviour cloning on 60 expert episodes ended at 0.07-0.10 m without it and 0.01-0.06 m with it
+# (seeds 0-2, 5,000 steps). A fixed constant, not data statistics, so both arms see the same.
+OBS_SCALE = (1.0, 1.0, 1.0, 1.0, 0.1, 0.1, 4.0, 4.0, 0.1, 0.1)
 _DIAMETER = 2 * (LINK1 + LINK2)  # bound on any fingertip-to-target component
 
 

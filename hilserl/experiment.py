@@ -24,7 +24,7 @@ import torch
 from eval.stats import newcombe_diff_interval, steps_to_threshold, wilson_interval
 from hilserl.awac import AWACConfig, train_prior
 from hilserl.config import RunConfig, seed_sets
-from hilserl.env import ACT_DIM, OBS_DIM
+from hilserl.env import ACT_DIM, OBS_DIM, OBS_SCALE
 from hilserl.evaluate import EvalResult, Evaluator
 from hilserl.io import (
     RunFileError,
@@ -37,6 +37,7 @@ from hilserl.nets import Actor, EnsembleCritic
 from hilserl.policies import RandomPolicy, TorchPolicy, actor_checkpoint
 from hilserl.replay import Replay
 from hilserl.sac import SAC, SACConfig
+from hilserl.system import tune_malloc
 from scripted_expert import ScriptedExpert
 
 ARMS = ("hil", "scratch")
@@ -95,9 +96,9 @@ def collect_corrections(env_id: str, seeds, success_radius: float = 0.05) -> dic
 def make_nets(cfg: RunConfig, stream: str) -> tuple[Actor, EnsembleCritic]:
     gen = torch_gen(cfg.seed, stream)
     hidden = tuple(cfg.hidden)
-    actor = Actor(OBS_DIM, ACT_DIM, hidden, cfg.activation, cfg.log_std_init, gen)
+    actor = Actor(OBS_DIM, ACT_DIM, hidden, cfg.activation, cfg.log_std_init, gen, OBS_SCALE)
     critic = EnsembleCritic(
-        OBS_DIM, ACT_DIM, cfg.n_critics, hidden, cfg.activation, cfg.layer_norm, gen
+        OBS_DIM, ACT_DIM, cfg.n_critics, hidden, cfg.activation, cfg.layer_norm, gen, OBS_SCALE
     )
     return actor.to(cfg.device), critic.to(cfg.device)
 
@@ -120,6 +121,40 @@ def sac_config(cfg: RunConfig) -> SACConfig:
         bc_weight=cfg.bc_weight,
         bc_decay_steps=cfg.bc_decay_steps,
     )
+
+
+def make_replay(cfg: RunConfig, arm: str, corr: dict | None, online_capacity: int,
+                extra_corr: int = 0) -> Replay:
+    """A replay for one phase: the corrections pre-loaded (when given) in its permanent region,
+    with ``extra_corr`` spare rows there for live interventions."""
+    n = corr["obs"].shape[0] if corr is not None else 0
+    rp = Replay(OBS_DIM, ACT_DIM, n + extra_corr, online_capacity,
+                seed=stream_seed(cfg.seed, f"{arm}/replay"), device=cfg.device)
+    if corr is not None:
+        rp.add_corrections(*(corr[k].to(cfg.device) for k in
+                             ("obs", "action", "reward", "next_obs", "terminated", "truncated")))
+    return rp
+
+
+def build_prior(cfg: RunConfig, corr: dict, on_step=None):
+    """AWAC on the corrections alone. Returns (actor, critic, critic_target, loss history)."""
+    actor, critic = make_nets(cfg, "prior/init")
+    hist: dict[str, list] = {"step": [], "critic_loss": [], "actor_loss": []}
+
+    def log(step: int, info: dict) -> None:
+        _check_finite(info, "prior", step)
+        hist["step"].append(step)
+        hist["critic_loss"].append(float(info["critic_loss"]))
+        hist["actor_loss"].append(float(info["actor_loss"]))
+        if on_step is not None:
+            on_step(step, info)
+
+    awac = AWACConfig(steps=cfg.prior_steps, batch_size=cfg.batch_size, actor_lr=cfg.lr,
+                      critic_lr=cfg.lr, gamma=cfg.gamma, tau=cfg.tau, beta=cfg.awac_beta,
+                      max_weight=cfg.awac_max_weight)
+    actor, critic, critic_target = train_prior(make_replay(cfg, "prior", corr, 0), actor, critic,
+                                               awac, torch_gen(cfg.seed, "prior/sample"), log)
+    return actor, critic, critic_target, hist
 
 
 # ---- env state (for resume) --------------------------------------------------------------------
@@ -406,6 +441,7 @@ def run(config: RunConfig) -> dict:
             p.unlink()
     atomic_write_json(out / "config.json", dataclasses.asdict(cfg))
 
+    tune_malloc()
     torch.set_num_threads(cfg.torch_threads)
     torch.manual_seed(
         stream_seed(cfg.seed, "global")
@@ -453,24 +489,7 @@ def _run(cfg: RunConfig, out: Path, state: Path, hooks: Hooks, wall: dict) -> di
 
     def fresh_replay(arm: str, online_capacity: int, with_corr: bool) -> Replay:
         extra = cfg.hil_steps if (cfg.interventions and arm == "hil") else 0
-        rp = Replay(
-            OBS_DIM,
-            ACT_DIM,
-            n_tr + extra if with_corr else 0,
-            online_capacity,
-            seed=stream_seed(cfg.seed, f"{arm}/replay"),
-            device=cfg.device,
-        )
-        if with_corr:
-            rp.add_corrections(
-                corr["obs"],
-                corr["action"],
-                corr["reward"],
-                corr["next_obs"],
-                corr["terminated"],
-                corr["truncated"],
-            )
-        return rp
+        return make_replay(cfg, arm, corr if with_corr else None, online_capacity, extra)
 
     val = Evaluator(cfg.env_id, seeds["validation"], cfg.success_radius)
     test = Evaluator(cfg.env_id, seeds["test"], cfg.success_radius)
@@ -492,32 +511,14 @@ def _run(cfg: RunConfig, out: Path, state: Path, hooks: Hooks, wall: dict) -> di
         prior_hist = snap["history"]
         wall["prior"] = float(snap["wall"])
     else:
-        rp = fresh_replay("prior", 0, True)
         bar = hooks.progress("prior", cfg.prior_steps)
-        prior_hist = {"step": [], "critic_loss": [], "actor_loss": []}
 
         def on_step(step: int, info: dict) -> None:
             hooks.check_interrupt()
-            _check_finite(info, "prior", step)
-            prior_hist["step"].append(step)
-            prior_hist["critic_loss"].append(float(info["critic_loss"]))
-            prior_hist["actor_loss"].append(float(info["actor_loss"]))
             hooks.on_prior(step, info)
             bar.update(step - bar.n)
 
-        awac = AWACConfig(
-            steps=cfg.prior_steps,
-            batch_size=cfg.batch_size,
-            actor_lr=cfg.lr,
-            critic_lr=cfg.lr,
-            gamma=cfg.gamma,
-            tau=cfg.tau,
-            beta=cfg.awac_beta,
-            max_weight=cfg.awac_max_weight,
-        )
-        actor, critic, critic_target = train_prior(
-            rp, actor, critic, awac, torch_gen(cfg.seed, "prior/sample"), on_step
-        )
+        actor, critic, critic_target, prior_hist = build_prior(cfg, corr, on_step)
         bar.close()
         wall["prior"] = time.perf_counter() - t
         atomic_torch_save(

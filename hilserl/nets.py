@@ -29,6 +29,14 @@ def _uniform_(t: torch.Tensor, bound: float, gen: torch.Generator) -> None:
         t.uniform_(-bound, bound, generator=gen)
 
 
+def _scale(obs_scale, obs_dim: int) -> torch.Tensor:
+    """Per-component input scale (the networks see ``obs / scale``); ones when not given."""
+    s = torch.ones(obs_dim) if obs_scale is None else torch.as_tensor(obs_scale, dtype=torch.float32)
+    if s.shape != (obs_dim,) or not (s > 0).all():
+        raise ValueError(f"obs_scale must be {obs_dim} positive numbers")
+    return s.clone()
+
+
 def init_linear_(layer: nn.Linear, gen: torch.Generator, scale: float = 1.0) -> None:
     """PyTorch's default Linear init, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), drawn from ``gen``."""
     bound = scale / math.sqrt(layer.in_features)
@@ -51,9 +59,11 @@ class Actor(nn.Module):
         act: str = "relu",
         log_std_init: float = -3.0,
         gen: torch.Generator | None = None,
+        obs_scale=None,
     ):
         super().__init__()
         gen = gen if gen is not None else torch.Generator().manual_seed(0)
+        self.register_buffer("obs_scale", _scale(obs_scale, obs_dim))
         layers: list[nn.Module] = []
         width = obs_dim
         for h in hidden:
@@ -72,7 +82,7 @@ class Actor(nn.Module):
         self.obs_dim, self.act_dim = obs_dim, act_dim
 
     def dist_params(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        h = self.trunk(obs)
+        h = self.trunk(obs / self.obs_scale)
         return self.mean(h), self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def forward(
@@ -85,7 +95,7 @@ class Actor(nn.Module):
 
     @torch.no_grad()
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.mean(self.trunk(obs)))
+        return torch.tanh(self.mean(self.trunk(obs / self.obs_scale)))
 
 
 def squashed_log_prob(pre: torch.Tensor, eps: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
@@ -128,11 +138,13 @@ class EnsembleCritic(nn.Module):
         act: str = "relu",
         layer_norm: bool = False,
         gen: torch.Generator | None = None,
+        obs_scale=None,
     ):
         super().__init__()
         if n < 2:
             raise ValueError("the critic ensemble needs at least 2 members (twin Q)")
         gen = gen if gen is not None else torch.Generator().manual_seed(0)
+        self.register_buffer("obs_scale", _scale(obs_scale, obs_dim))
         layers: list[nn.Module] = []
         width = obs_dim + act_dim
         for h in hidden:
@@ -147,7 +159,7 @@ class EnsembleCritic(nn.Module):
         self.n = n
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
-        x = torch.cat([obs, act], -1)
+        x = torch.cat([obs / self.obs_scale, act], -1)
         return self.net(x.unsqueeze(0).expand(self.n, *x.shape)).squeeze(-1)
 
 

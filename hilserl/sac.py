@@ -21,6 +21,7 @@ from torch.nn import functional as F
 
 from hilserl.awac import awac_actor_loss, critic_loss, td_target
 from hilserl.nets import Actor, EnsembleCritic, polyak_
+from hilserl.optim import flat_adam
 from hilserl.replay import Batch
 
 ACTOR_OBJECTIVES = ("sac", "awac", "sac_bc")
@@ -83,9 +84,8 @@ class SAC:
         self.critic_target.requires_grad_(False)
         self.cfg, self.gen = cfg, gen
         device = next(actor.parameters()).device
-        # foreach Adam: one fused kernel launch per parameter group rather than one per tensor
-        self.actor_opt = torch.optim.Adam(actor.parameters(), lr=cfg.actor_lr, foreach=True)
-        self.critic_opt = torch.optim.Adam(critic.parameters(), lr=cfg.critic_lr, foreach=True)
+        self.actor_opt = flat_adam(actor, cfg.actor_lr)
+        self.critic_opt = flat_adam(critic, cfg.critic_lr)
         self.log_alpha = torch.tensor(float(torch.tensor(cfg.alpha).log()), device=device)
         self.log_alpha.requires_grad_(cfg.auto_alpha)
         self.alpha_opt = (
@@ -115,7 +115,7 @@ class SAC:
             self.actor, self.critic_target, batch, c.gamma, self.gen, alpha, c.target_subset
         )
         q_loss = critic_loss(self.critic, batch, target)
-        self.critic_opt.zero_grad(set_to_none=True)
+        self.critic_opt.zero_grad()
         q_loss.backward()
         self.critic_opt.step()
         info = {"losses/critic": q_loss.detach()}
@@ -138,7 +138,7 @@ class SAC:
                     if lam > 0:
                         a_loss = a_loss + lam * bc_loss(self.actor, corr_batch)
             self.critic.requires_grad_(True)
-            self.actor_opt.zero_grad(set_to_none=True)
+            self.actor_opt.zero_grad()
             a_loss.backward()
             self.actor_opt.step()
             self.actor_updates += 1

@@ -12,12 +12,18 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import multiprocessing as mp
+import os
+import signal
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from hilserl.config import RunConfig
+
+
+class SweepFailed(RuntimeError):
+    """Some runs of a sweep failed; the others finished and were reported."""
 
 
 def job_dir(out: Path, seed: int, swept: str = "", value=None) -> Path:
@@ -126,17 +132,17 @@ def sweep(
         file=sys.stderr,
         disable=base.quiet or not sys.stderr.isatty(),
     )
-    results = []
+    results: list[dict] = []
+
+    def on_term(signum, frame):  # `kill` of the sweep: stop like Ctrl-C
+        raise KeyboardInterrupt
+
+    old_term = signal.signal(signal.SIGTERM, on_term)
     try:
         if backend == "ray":
             results = _run_ray(todo, ray_address, bar)
         elif todo:
-            ctx = mp.get_context("spawn")  # fresh interpreters: no forked torch/OpenMP state
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                futs = [pool.submit(run_job, dataclasses.asdict(p)) for _, p in todo]
-                for f in as_completed(futs):
-                    results.append(f.result())
-                    bar.update(1)
+            _run_local(todo, workers, bar, results)
     except KeyboardInterrupt:
         bar.close()
         done = [c.out for c in jobs if status(c) == "finished"]
@@ -146,15 +152,49 @@ def sweep(
             file=sys.stderr,
         )
         raise
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
     bar.close()
     wall = time.perf_counter() - t0
+    failed = [r for r in results if "error" in r]
     for r in sorted(results, key=lambda r: r["out"]):
-        print(f"  {r['out']}: HIL-SERL {r['hil']}, scratch {r['scratch']} ({r['wall']:.0f} s)")
+        if "error" not in r:
+            print(f"  {r['out']}: HIL-SERL {r['hil']}, scratch {r['scratch']} ({r['wall']:.0f} s)")
     print(f"sweep wall-clock: {wall:.1f} s for {len(todo)} runs")
     paths = write_report([out], out / "report")
     print(paths["txt"].read_text(), end="")
     print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
+    if failed:
+        raise SweepFailed(f"{len(failed)} run(s) failed, first: {failed[0]['error']}")
     return {"wall": wall, "results": results, "report": paths}
+
+
+def _run_local(todo, workers: int, bar, results: list) -> None:
+    ctx = mp.get_context("spawn")  # fresh interpreters: no forked torch/OpenMP state
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
+    futs = [pool.submit(run_job, dataclasses.asdict(p)) for _, p in todo]
+    from hilserl.experiment import Interrupted
+
+    try:
+        for f in as_completed(futs):
+            try:
+                results.append(f.result())
+            except Interrupted:
+                raise KeyboardInterrupt from None
+            except Exception as e:  # one bad seed must not sink the others
+                results.append({"out": "?", "error": str(e).splitlines()[0] if str(e) else repr(e)})
+            bar.update(1)
+    except BaseException:
+        # cancel what has not started; running jobs stop at their next step (SIGTERM sets their
+        # stop flag), keeping their state from the last eval point for the next sweep to resume
+        for f in futs:
+            f.cancel()
+        for proc in list((pool._processes or {}).values()):
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(proc.pid, signal.SIGTERM)
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 def _run_ray(todo, address: str | None, bar) -> list[dict]:

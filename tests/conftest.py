@@ -9,6 +9,16 @@ ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("MPLCONFIGDIR", str(ROOT / ".cache" / "matplotlib"))
 
 
+def pytest_collection_modifyitems(config, items):
+    """`slow` tests run only when asked for: `pytest -m slow` (CI runs the rest)."""
+    if "slow" in (config.getoption("-m") or ""):
+        return
+    skip = pytest.mark.skip(reason="slow: run with -m slow")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
 @pytest.fixture
 def hilserl_cmd():
     """The CLI as a subprocess, exactly as a user runs it."""

@@ -1,0 +1,108 @@
+"""The CLI as a user runs it: subprocess smoke runs with tiny budgets and bad input."""
+
+import json
+import subprocess
+
+import pytest
+import torch
+
+from hilserl.io import safe_torch_load
+
+METRIC_KEYS = {
+    "threshold", "corr_episodes", "prior_eval_dist", "prior_success_rate",
+    "hil_steps_to_threshold", "scratch_steps_to_threshold", "hil_best_dist", "scratch_best_dist",
+    "hil_success_rate", "scratch_success_rate", "diff_ci_lo", "diff_ci_hi", "gap_significant",
+    "curves", "n_pooled", "seed", "wall_clock", "hil_final_dist", "hil_final_success_rate",
+    "scratch_final_dist", "scratch_final_success_rate",
+}  # fmt: skip
+
+
+def cli(cmd, *args, check=True, timeout=300):
+    p = subprocess.run([*cmd, *map(str, args)], capture_output=True, text=True, timeout=timeout)
+    if check and p.returncode != 0:
+        raise AssertionError(f"exit {p.returncode}\nstdout:\n{p.stdout}\nstderr:\n{p.stderr}")
+    return p
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    import sys
+
+    out = tmp_path_factory.mktemp("smoke") / "run"
+    p = cli([sys.executable, "-m", "hilserl.cli"], "run", "--smoke", "--seed", 0, "--out", out)
+    return out, p
+
+
+def test_baseline_smoke(hilserl_cmd):
+    p = cli(hilserl_cmd, "baseline", "--policy", "expert", "--episodes", 10, "--json")
+    res = json.loads(p.stdout)
+    assert res["episodes"] == 10 and res["mean_final_distance"] < 0.01
+    assert res["success_rate"] == 1.0
+    text = cli(hilserl_cmd, "baseline", "--policy", "random", "--episodes", 20).stdout
+    assert "mean final distance" in text and "success rate" in text
+
+
+def test_run_smoke_artefacts(smoke_run):
+    out, p = smoke_run
+    for name in ("config.json", "metrics.json", "hil_actor.pt", "scratch_actor.pt",
+                 "prior_actor.pt", "curve.png", "corrections.pt"):
+        assert (out / name).is_file(), name
+    m = json.loads((out / "metrics.json").read_text())
+    assert METRIC_KEYS <= set(m)
+    assert m["curves"]["hil"]["steps"][0] == 0 and m["curves"]["hil"]["steps"][-1] == 200
+    assert m["curves"]["hil"]["dist"][0] == pytest.approx(m["prior_eval_dist"])
+    assert 0 <= m["hil_success_rate"] <= 1 and m["diff_ci_lo"] <= m["diff_ci_hi"]
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["smoke"] is True and cfg["seed"] == 0
+    ck = safe_torch_load(out / "hil_actor.pt")
+    assert ck["format"] == "hilserl-actor-v1" and "state_dict" in ck
+    assert (out / "curve.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    corr = torch.load(out / "corrections.pt", weights_only=True)
+    assert corr["obs"].shape == (4 * 50, 10) and corr["action"].shape == (200, 2)
+    assert "headline" in p.stdout and "ablation" in p.stdout and "corrections:" in p.stdout
+
+
+def test_same_seed_identical_metrics(smoke_run, tmp_path, hilserl_cmd):
+    out, _ = smoke_run
+    cli(hilserl_cmd, "run", "--smoke", "--seed", 0, "--out", tmp_path / "again", "--quiet")
+    a = json.loads((out / "metrics.json").read_text())
+    b = json.loads((tmp_path / "again" / "metrics.json").read_text())
+    a.pop("wall_clock"), b.pop("wall_clock")
+    assert a == b
+
+
+def test_finished_run_is_not_overwritten(smoke_run, hilserl_cmd):
+    out, _ = smoke_run
+    before = (out / "metrics.json").read_bytes()
+    p = cli(hilserl_cmd, "run", "--smoke", "--out", out, check=False)
+    assert p.returncode == 2 and "--force" in p.stderr and "Traceback" not in p.stderr
+    assert (out / "metrics.json").read_bytes() == before
+
+
+@pytest.mark.parametrize(
+    "args, needle",
+    [
+        (["run", "--hil-steps", "0"], "--hil-steps"),
+        (["run", "--prior-steps", "-5"], "--prior-steps"),
+        (["run", "--threshold", "0"], "--threshold"),
+        (["run", "--threshold", "nan"], "threshold"),
+        (["run", "--corr-episodes", "0"], "--corr-episodes"),
+        (["run", "--eval-interval", "99999"], "eval-interval"),
+        (["run", "--env-id", "NoSuchEnv-v9"], "NoSuchEnv"),
+        (["run", "--eval-seed-start", "1000000"], "overlap"),
+        (["run", "--seed", "abc"], "invalid int"),
+        (["baseline", "--policy", "teleop"], "--policy"),
+        (["render", "--policy", "hil", "--run", "/no/such/run", "--out", "x.mp4"], "not found"),
+        (["render", "--policy", "dance", "--out", "x.mp4"], "unknown policy"),
+        (["report", "/no/such/dir"], "not a directory"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_one_line_nonzero_no_traceback(hilserl_cmd, tmp_path, args, needle):
+    extra = ["--out", str(tmp_path / "o"), "--quiet"] if args[0] == "run" else []
+    p = cli(hilserl_cmd, *args, *extra, check=False, timeout=120)
+    assert p.returncode != 0
+    assert "Traceback" not in p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, p.stderr
+    assert needle in lines[0]

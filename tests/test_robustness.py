@@ -1,0 +1,246 @@
+"""Nothing lost, nothing trusted blindly: bad files, arbitrary input, interruption and resume."""
+
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hilserl
+from hilserl import cli
+from hilserl.config import RunConfig
+from hilserl.io import RunFileError, atomic_write_json
+from hilserl.policies import load_actor, load_policy
+
+# a small real run: ~10 s, long enough to be killed half-way
+SMALL = ["--corr-episodes", "4", "--prior-steps", "200", "--hil-steps", "600",
+         "--scratch-steps", "600", "--eval-interval", "100", "--eval-episodes", "5",
+         "--learning-starts", "50", "--batch-size", "64", "--quiet"]  # fmt: skip
+
+
+# ---- the env under arbitrary actions ---------------------------------------------------------
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    st.one_of(
+        st.lists(st.floats(allow_nan=True, allow_infinity=True, width=32), min_size=0, max_size=4),
+        st.lists(st.floats(-1e6, 1e6), min_size=2, max_size=2),
+    )
+)
+def test_env_accepts_valid_and_rejects_bad_actions_with_value_error(values):
+    env = gym.make(hilserl.ENV_ID).unwrapped
+    env.reset(seed=0)
+    a = np.array(values, dtype=np.float64)
+    valid = a.shape == (2,) and np.isfinite(a).all()
+    if valid:
+        obs, r, term, trunc, info = env.step(a)
+        assert np.isfinite(obs).all() and np.isfinite(r) and not term
+        assert abs(info["reward_ctrl"]) <= 0.2 + 1e-9  # clipped to the box before the cost
+    else:
+        with pytest.raises(ValueError, match="action"):
+            env.step(a)
+
+
+# ---- the CLI under arbitrary flag values -----------------------------------------------------
+NUMERIC_FLAGS = ["seed", "corr-episodes", "prior-steps", "hil-steps", "scratch-steps",
+                 "eval-interval", "eval-episodes", "threshold", "success-radius", "lr", "gamma",
+                 "tau", "alpha", "utd", "n-critics", "batch-size", "learning-starts",
+                 "eval-seed-start", "torch-threads"]  # fmt: skip
+
+
+@settings(max_examples=120, deadline=None)
+@given(
+    flag=st.sampled_from(NUMERIC_FLAGS),
+    value=st.one_of(
+        st.integers(-10**12, 10**12).map(str),
+        st.floats(allow_nan=True, allow_infinity=True).map(str),
+        st.text(max_size=8),
+    ),
+)
+def test_cli_run_with_arbitrary_flag_values_validates_or_errors_cleanly(flag, value):
+    import contextlib
+    import io
+
+    import hilserl.experiment as experiment
+
+    ran = []
+
+    def fake_run(cfg):  # everything up to training: parse, resolve, validate
+        c = cfg.resolved()
+        c.validate()
+        ran.append(c)
+        raise SystemExit(0)
+
+    buf = io.StringIO()
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stderr(buf):
+        mp.setattr(experiment, "run", fake_run)
+        try:
+            code = cli.main(["run", f"--{flag}={value}", "--quiet"])
+        except SystemExit as e:
+            code = e.code
+    err = buf.getvalue()
+    assert code in (0, 2)
+    if code == 2:
+        lines = [ln for ln in err.splitlines() if ln.strip()]
+        assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in err
+    else:
+        assert ran
+
+
+# ---- untrusted checkpoint files --------------------------------------------------------------
+class Evil:
+    def __reduce__(self):
+        return (os.system, ("echo pwned > /tmp/hilserl_pwned",))
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("r") / "run"
+    subprocess.run([sys.executable, "-m", "hilserl.cli", "run", "--smoke", "--out", str(out),
+                    "--quiet"], check=True, capture_output=True)
+    return out
+
+
+def test_truncated_checkpoint_is_a_clear_error(finished_run, tmp_path):
+    bad = tmp_path / "run"
+    bad.mkdir()
+    (bad / "config.json").write_bytes((finished_run / "config.json").read_bytes())
+    data = (finished_run / "hil_actor.pt").read_bytes()
+    (bad / "hil_actor.pt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(RunFileError, match="not a valid hilserl checkpoint"):
+        load_policy("hil", bad)
+
+
+def test_foreign_pickle_is_refused_and_never_executed(tmp_path):
+    if os.path.exists("/tmp/hilserl_pwned"):
+        os.remove("/tmp/hilserl_pwned")
+    path = tmp_path / "evil.pt"
+    torch.save({"format": "hilserl-actor-v1", "x": Evil()}, path)
+    with pytest.raises(RunFileError):
+        load_actor(path)
+    raw = tmp_path / "raw.pt"
+    raw.write_bytes(pickle.dumps(Evil()))
+    with pytest.raises(RunFileError):
+        load_actor(raw)
+    assert not os.path.exists("/tmp/hilserl_pwned")
+
+
+def test_wrong_shapes_and_wrong_env_are_refused(finished_run, tmp_path):
+    ck = torch.load(finished_run / "hil_actor.pt", weights_only=True)
+    ck2 = dict(ck, hidden=[32, 32])
+    torch.save(ck2, tmp_path / "shapes.pt")
+    with pytest.raises(RunFileError, match="do not match"):
+        load_actor(tmp_path / "shapes.pt")
+    torch.save(dict(ck, env_id="Reacher-v5"), tmp_path / "env.pt")
+    with pytest.raises(RunFileError, match="Reacher-v5"):
+        load_actor(tmp_path / "env.pt", expect_env_id=hilserl.ENV_ID)
+    torch.save({"format": "something-else"}, tmp_path / "foreign.pt")
+    with pytest.raises(RunFileError, match="not a hilserl actor"):
+        load_actor(tmp_path / "foreign.pt")
+    nan = dict(ck, state_dict={k: v * float("nan") for k, v in ck["state_dict"].items()})
+    torch.save(nan, tmp_path / "nan.pt")
+    with pytest.raises(RunFileError, match="non-finite"):
+        load_actor(tmp_path / "nan.pt")
+
+
+def test_random_bytes_and_zip_garbage(tmp_path):
+    (tmp_path / "rand.pt").write_bytes(np.random.default_rng(0).bytes(4096))
+    with pytest.raises(RunFileError):
+        load_actor(tmp_path / "rand.pt")
+    with zipfile.ZipFile(tmp_path / "zip.pt", "w") as z:
+        z.writestr("archive/data.pkl", b"garbage")
+    with pytest.raises(RunFileError):
+        load_actor(tmp_path / "zip.pt")
+
+
+def test_render_cli_on_bad_run_dirs_is_one_line(finished_run, tmp_path, hilserl_cmd):
+    not_run = tmp_path / "empty"
+    not_run.mkdir()
+    for run_dir, needle in [(not_run, "not a run directory"), (tmp_path / "nope", "not found")]:
+        p = subprocess.run([*hilserl_cmd, "render", "--run", str(run_dir), "--policy", "hil",
+                            "--out", str(tmp_path / "v.mp4")], capture_output=True, text=True)
+        assert p.returncode == 2 and needle in p.stderr and "Traceback" not in p.stderr
+        assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_unwritable_output_folder_is_one_line(hilserl_cmd, tmp_path):
+    if os.geteuid() == 0:
+        target = "/proc/hilserl-cannot-write-here"  # root ignores permission bits; /proc does not
+    else:
+        ro = tmp_path / "ro"
+        ro.mkdir()
+        ro.chmod(0o500)
+        target = str(ro / "run")
+    p = subprocess.run([*hilserl_cmd, "run", "--smoke", "--out", target, "--quiet"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_atomic_json_never_leaves_a_partial_file(tmp_path):
+    path = tmp_path / "m.json"
+    atomic_write_json(path, {"a": 1})
+    with pytest.raises(ValueError):
+        atomic_write_json(path, {"bad": float("nan")})  # fails while serialising
+    assert json.loads(path.read_text()) == {"a": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["m.json"]
+
+
+def test_config_rejects_overlapping_eval_and_training_seeds():
+    with pytest.raises(ValueError, match="overlap"):
+        RunConfig(seed=0, eval_seed_start=1_000_010).validate()
+    with pytest.raises(ValueError, match="overlap"):
+        RunConfig(seed=0, test_seed_start=3_000_010).validate()
+    RunConfig(seed=5, eval_seed_start=7_000_000).validate()
+
+
+# ---- kill mid-way, then resume ---------------------------------------------------------------
+def test_sigterm_keeps_finished_artefacts_and_resume_matches_uninterrupted(tmp_path, hilserl_cmd):
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    subprocess.run([*hilserl_cmd, "run", *SMALL, "--out", str(ref)], check=True,
+                   capture_output=True)
+    proc = subprocess.Popen([*hilserl_cmd, "run", *SMALL, "--out", str(cut)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (cut / "state" / "scratch.pt").exists():  # the HIL arm is done, scratch under way
+        assert proc.poll() is None and time.time() < deadline, proc.communicate()
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted; kept" in err and "--resume" in err and "Traceback" not in err
+    assert not (cut / "metrics.json").exists()
+    for name in ("config.json", "corrections.pt", "prior_actor.pt"):
+        assert (cut / name).is_file()
+    # a finished arm's state survives intact and loads
+    torch.load(cut / "state" / "hil.pt", weights_only=True)
+
+    p = subprocess.run([*hilserl_cmd, "run", *SMALL, "--out", str(cut), "--resume"],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    a = json.loads((ref / "metrics.json").read_text())
+    b = json.loads((cut / "metrics.json").read_text())
+    a.pop("wall_clock"), b.pop("wall_clock")
+    assert a == b
+
+
+def test_resume_refuses_changed_settings_and_missing_runs(tmp_path, hilserl_cmd):
+    p = subprocess.run([*hilserl_cmd, "run", "--smoke", "--out", str(tmp_path / "none"),
+                        "--resume"], capture_output=True, text=True)
+    assert p.returncode == 2 and "nothing to resume" in p.stderr
+    out = tmp_path / "r"
+    out.mkdir()
+    atomic_write_json(out / "config.json", {**RunConfig(smoke=True).resolved().__dict__,
+                                            "seed": 99})
+    p = subprocess.run([*hilserl_cmd, "run", "--smoke", "--out", str(out), "--resume"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "differ" in p.stderr and "seed" in p.stderr
