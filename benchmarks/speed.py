@@ -1,7 +1,8 @@
 """Speed benchmark: hilserl's SAC against Stable-Baselines3's, side by side on one machine.
 
     .venv/bin/pip install -e ".[bench]"          # stable-baselines3, optional
-    .venv/bin/python benchmarks/speed.py [--steps 1500] [--reps 3] [--threads 1 2] [--run runs/seed0]
+    .venv/bin/python benchmarks/speed.py [--steps 1500] [--reps 3] [--threads 1 2] \
+        [--run runs/seed0]
 
 Prints env steps/s (raw env and through ``gymnasium.make``), training env steps/s of the
 project's online loop and of SB3's ``SAC.learn`` with the same networks ([256, 256]), batch
@@ -50,7 +51,7 @@ def env_steps_per_s(make, n: int = 5000) -> float:
     env.reset(seed=0)
     a = np.zeros(2, dtype=np.float32)
     t = time.perf_counter()
-    for i in range(n):
+    for _ in range(n):
         _, _, term, trunc, _ = env.step(a)
         if term or trunc:
             env.reset()
@@ -61,8 +62,13 @@ def ours_train_steps_per_s(steps: int, threads: int) -> float:
     """The real online loop (``train_arm``) of the scratch arm, after its warm-up."""
     torch.set_num_threads(threads)
     warm = 300
-    cfg = RunConfig(seed=0, scratch_steps=warm + steps, eval_interval=warm + steps,
-                    learning_starts=warm, quiet=True)
+    cfg = RunConfig(
+        seed=0,
+        scratch_steps=warm + steps,
+        eval_interval=warm + steps,
+        learning_starts=warm,
+        quiet=True,
+    )
     actor, critic = make_nets(cfg, "bench")
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench"))
     replay = make_replay(cfg, "bench", None, cfg.scratch_steps)
@@ -95,9 +101,18 @@ def sb3_train_steps_per_s(steps: int, threads: int) -> float | None:
         return None
     torch.set_num_threads(threads)
     env = gym.make(hilserl.ENV_ID)
-    model = SB3SAC("MlpPolicy", env, learning_starts=300, batch_size=256, train_freq=1,
-                   gradient_steps=1, policy_kwargs={"net_arch": [256, 256]}, seed=0,
-                   device="cpu", verbose=0)
+    model = SB3SAC(
+        "MlpPolicy",
+        env,
+        learning_starts=300,
+        batch_size=256,
+        train_freq=1,
+        gradient_steps=1,
+        policy_kwargs={"net_arch": [256, 256]},
+        seed=0,
+        device="cpu",
+        verbose=0,
+    )
     model.learn(300 + 50)  # warm-up and the first updates
     t = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
@@ -139,16 +154,20 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     malloc = tune_malloc()
     out: dict = {"torch": torch.__version__, "malloc_tuned": malloc}
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} cores visible, "
-          f"malloc tuned: {malloc}")
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} cores visible, "
+        f"malloc tuned: {malloc}"
+    )
 
     raw = env_steps_per_s(PusherReachEnv)
     made = env_steps_per_s(lambda: gym.make(hilserl.ENV_ID))
     out["env"] = {"raw": raw, "gym_make": made}
     print(f"\nenv steps/s: raw {raw:,.0f}, through gymnasium.make {made:,.0f}")
 
-    print(f"\ntraining env steps/s ([256, 256], batch 256, UTD 1; median of {args.reps}, "
-          "alternating A B)")
+    print(
+        f"\ntraining env steps/s ([256, 256], batch 256, UTD 1; median of {args.reps}, "
+        "alternating A B)"
+    )
     print(f"  {'threads':>7} {'hilserl':>9} {'SB3':>9} {'ratio':>7}")
     out["train"] = {}
     for th in args.threads:

@@ -47,9 +47,16 @@ def _save(fig, out_png: str | os.PathLike) -> Path:
 
 def plot_run_curve(metrics: dict, out_png: str | os.PathLike) -> Path:
     """One run: each arm's eval curve, the prior as a dot at step 0, threshold and random lines."""
-    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
-    for arm in ("hil", "scratch"):
-        curve = metrics["curves"][arm]
+    curves = {arm: metrics["curves"][arm] for arm in ("hil", "scratch") if arm in metrics["curves"]}
+    iv = curves.get("hil", {}).get("interventions")
+    with_iv = bool(iv) and iv[-1] > 0
+    if with_iv:  # a second panel: the stand-in human's intervention rate over online steps
+        fig, (ax, ax_iv) = plt.subplots(
+            2, 1, figsize=(7, 6), layout="constrained", sharex=True, height_ratios=[3, 1]
+        )
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    for arm, curve in curves.items():
         ax.plot(
             curve["steps"], curve["dist"], marker="o", ms=3, color=COLORS[arm], label=ARM_NAMES[arm]
         )
@@ -64,6 +71,14 @@ def plot_run_curve(metrics: dict, out_png: str | os.PathLike) -> Path:
     _reference_lines(ax, metrics["threshold"], metrics["random_eval_dist"])
     ax.set_title(f"{metrics['env_id']}, seed {metrics['seed']}")
     ax.legend(fontsize="small")
+    if with_iv:
+        steps = np.asarray(curves["hil"]["steps"])
+        rate = np.diff(np.asarray(iv)) / np.maximum(np.diff(steps), 1)
+        ax_iv.step(steps[1:], rate, where="pre", color=COLORS["hil"])
+        ax_iv.set_ylabel("intervention rate")
+        ax_iv.set_xlabel("online environment samples")
+        ax_iv.set_ylim(0, max(0.05, float(rate.max()) * 1.2))
+        ax_iv.grid(alpha=0.3)
     return _save(fig, out_png)
 
 

@@ -37,8 +37,19 @@ EX2_PREDICTION: dict | None = None  # e.g. {"prior": "worse", "head_start": "los
 
 
 def sweep(out: Path, seeds, *flags) -> list[dict]:
-    cmd = [sys.executable, "-m", "hilserl.cli", "sweep", "--seeds", *map(str, seeds),
-           "--out", str(out), "--workers", "2", *flags]
+    cmd = [
+        sys.executable,
+        "-m",
+        "hilserl.cli",
+        "sweep",
+        "--seeds",
+        *map(str, seeds),
+        "--out",
+        str(out),
+        "--workers",
+        "2",
+        *flags,
+    ]
     subprocess.run(cmd, check=True)
     runs = []
     for metrics in sorted(out.glob("**/metrics.json")):
@@ -63,7 +74,7 @@ def test_ex1_hil_clears_before_scratch_on_every_seed():
         outcome &= fewer
         print(f"{m['seed']:>4}  {h!s:>29}  {s!s:>28}   {'fewer' if fewer else 'NOT fewer'}")
     print(f"outcome: {outcome}; your prediction: {EX1_PREDICTION}")
-    assert EX1_PREDICTION == outcome, "the runs disagree with your prediction: read the curves"
+    assert outcome == EX1_PREDICTION, "the runs disagree with your prediction: read the curves"
 
 
 def test_ex2_starved_corrections():
@@ -72,8 +83,10 @@ def test_ex2_starved_corrections():
     by = {(m["corr_episodes"], m["seed"]): m for m in runs}
     print("\ncorr episodes  seed  prior eval dist  HIL-SERL samples-to-threshold")
     for (n, seed), m in sorted(by.items()):
-        print(f"{n:>13}  {seed:>4}  {m['prior_eval_dist']:>15.4f}  "
-              f"{m['hil_steps_to_threshold']!s:>29}")
+        print(
+            f"{n:>13}  {seed:>4}  {m['prior_eval_dist']:>15.4f}  "
+            f"{m['hil_steps_to_threshold']!s:>29}"
+        )
     deltas = [by[5, s]["prior_eval_dist"] - by[60, s]["prior_eval_dist"] for s in (0, 1)]
     if all(d > 0.01 for d in deltas):
         prior = "worse"
@@ -86,4 +99,4 @@ def test_ex2_starved_corrections():
     head = "kept" if all(by[5, s]["hil_steps_to_threshold"] == 0 for s in (0, 1)) else "lost"
     outcome = {"prior": prior, "head_start": head}
     print(f"outcome: {outcome}; your prediction: {EX2_PREDICTION}")
-    assert EX2_PREDICTION == outcome, "the runs disagree with your prediction: read the curves"
+    assert outcome == EX2_PREDICTION, "the runs disagree with your prediction: read the curves"

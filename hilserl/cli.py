@@ -121,6 +121,17 @@ def cmd_report(ns: argparse.Namespace) -> int:
     missing = [str(d) for d in dirs if not d.is_dir()]
     if missing:
         raise CliError(f"not a directory: {', '.join(missing)}")
+    if ns.ablation:
+        from eval import ablation
+        from hilserl.io import atomic_write_text
+
+        rows = ablation.build(dirs)
+        print(ablation.to_text(rows), end="")
+        if ns.out:
+            atomic_write_text(Path(ns.out) / "ablation.md", ablation.to_text(rows, markdown=True))
+            atomic_write_text(Path(ns.out) / "ablation.txt", ablation.to_text(rows))
+            print(f"\nwrote {ns.out}/ablation.md, ablation.txt")
+        return 0
     if not find_runs(dirs):
         raise CliError(f"no finished runs (metrics.json) under {' '.join(ns.dirs)}")
     out = Path(ns.out) if ns.out else dirs[0] / "report"
@@ -214,6 +225,12 @@ def build_parser() -> argparse.ArgumentParser:
     rep = sub.add_parser("report", help="ledgers and figures from finished run directories")
     rep.add_argument("dirs", nargs="+", help="run directories, or folders holding them")
     rep.add_argument("--out", default="", help="report folder (default DIR/report)")
+    rep.add_argument(
+        "--ablation",
+        action="store_true",
+        help="each DIR is one variant's folder of seed runs: the online fine-tuning "
+        "ablation table (online policy vs the prior alone)",
+    )
     rep.set_defaults(fn=cmd_report)
 
     s = sub.add_parser(

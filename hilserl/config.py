@@ -84,6 +84,9 @@ class RunConfig:
     )
     intervene_steps: int = opt(10, "steps the expert drives once it takes over")
     intervene_min_dist: float = opt(0.03, "never intervene while the fingertip is this close (m)")
+    arms: str = opt(
+        "hil,scratch", "online arms to run, comma-separated (ablations may skip scratch)"
+    )
     # ---- machinery ---------------------------------------------------------------------------
     device: str = opt("cpu", "torch device: cpu or cuda")
     torch_threads: int = opt(1, "torch intra-op threads (1 per worker; results depend on it)")
@@ -113,6 +116,9 @@ class RunConfig:
             c.out = f"runs/seed{c.seed}" + ("-smoke" if c.smoke else "")
         return c
 
+    def arm_list(self) -> list[str]:
+        return [a.strip() for a in self.arms.split(",") if a.strip()]
+
     def validate(self) -> None:
         """Raise ValueError (one clear line) for nonsensical settings."""
         positive = [
@@ -140,7 +146,8 @@ class RunConfig:
             raise ValueError(f"--gamma must be in (0, 1), got {self.gamma}")
         if self.tau > 1:
             raise ValueError(f"--tau must be <= 1, got {self.tau}")
-        if self.eval_interval > min(self.hil_steps, self.scratch_steps):
+        budgets = {"hil": self.hil_steps, "scratch": self.scratch_steps}
+        if self.eval_interval > min(budgets[a] for a in self.arm_list() if a in budgets):
             raise ValueError("--eval-interval is larger than an arm's online budget")
         if self.corr_episodes > CORR_SEEDS_PER_RUN:
             raise ValueError(f"--corr-episodes must be <= {CORR_SEEDS_PER_RUN}")
@@ -160,6 +167,9 @@ class RunConfig:
             raise ValueError(f"--device must be cpu or cuda, got {self.device!r}")
         if self.intervene_patience < 1 or self.intervene_steps < 1:
             raise ValueError("--intervene-patience and --intervene-steps must be >= 1")
+        arms = self.arm_list()
+        if not arms or any(a not in ("hil", "scratch") for a in arms) or len(set(arms)) < len(arms):
+            raise ValueError(f"--arms must name hil and/or scratch, got {self.arms!r}")
         check_seed_sets(self)
         check_env_id(self.env_id)
 
@@ -171,8 +181,10 @@ def check_env_id(env_id: str) -> None:
     from hilserl.env import ACT_DIM, OBS_DIM
 
     if env_id not in gym.registry:
-        raise ValueError(f"unknown env id {env_id!r}; registered hilserl ids: "
-                         + ", ".join(k for k in gym.registry if k.startswith("hilserl/")))
+        raise ValueError(
+            f"unknown env id {env_id!r}; registered hilserl ids: "
+            + ", ".join(k for k in gym.registry if k.startswith("hilserl/"))
+        )
     env = gym.make(env_id)
     shapes = env.observation_space.shape, env.action_space.shape
     env.close()

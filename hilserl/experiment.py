@@ -123,16 +123,27 @@ def sac_config(cfg: RunConfig) -> SACConfig:
     )
 
 
-def make_replay(cfg: RunConfig, arm: str, corr: dict | None, online_capacity: int,
-                extra_corr: int = 0) -> Replay:
+def make_replay(
+    cfg: RunConfig, arm: str, corr: dict | None, online_capacity: int, extra_corr: int = 0
+) -> Replay:
     """A replay for one phase: the corrections pre-loaded (when given) in its permanent region,
     with ``extra_corr`` spare rows there for live interventions."""
     n = corr["obs"].shape[0] if corr is not None else 0
-    rp = Replay(OBS_DIM, ACT_DIM, n + extra_corr, online_capacity,
-                seed=stream_seed(cfg.seed, f"{arm}/replay"), device=cfg.device)
+    rp = Replay(
+        OBS_DIM,
+        ACT_DIM,
+        n + extra_corr,
+        online_capacity,
+        seed=stream_seed(cfg.seed, f"{arm}/replay"),
+        device=cfg.device,
+    )
     if corr is not None:
-        rp.add_corrections(*(corr[k].to(cfg.device) for k in
-                             ("obs", "action", "reward", "next_obs", "terminated", "truncated")))
+        rp.add_corrections(
+            *(
+                corr[k].to(cfg.device)
+                for k in ("obs", "action", "reward", "next_obs", "terminated", "truncated")
+            )
+        )
     return rp
 
 
@@ -149,11 +160,24 @@ def build_prior(cfg: RunConfig, corr: dict, on_step=None):
         if on_step is not None:
             on_step(step, info)
 
-    awac = AWACConfig(steps=cfg.prior_steps, batch_size=cfg.batch_size, actor_lr=cfg.lr,
-                      critic_lr=cfg.lr, gamma=cfg.gamma, tau=cfg.tau, beta=cfg.awac_beta,
-                      max_weight=cfg.awac_max_weight)
-    actor, critic, critic_target = train_prior(make_replay(cfg, "prior", corr, 0), actor, critic,
-                                               awac, torch_gen(cfg.seed, "prior/sample"), log)
+    awac = AWACConfig(
+        steps=cfg.prior_steps,
+        batch_size=cfg.batch_size,
+        actor_lr=cfg.lr,
+        critic_lr=cfg.lr,
+        gamma=cfg.gamma,
+        tau=cfg.tau,
+        beta=cfg.awac_beta,
+        max_weight=cfg.awac_max_weight,
+    )
+    actor, critic, critic_target = train_prior(
+        make_replay(cfg, "prior", corr, 0),
+        actor,
+        critic,
+        awac,
+        torch_gen(cfg.seed, "prior/sample"),
+        log,
+    )
     return actor, critic, critic_target, hist
 
 
@@ -231,6 +255,9 @@ class ArmResult:
     best_dist: float = float("inf")
     best_step: int = -1
     best_actor: dict | None = None
+    online_best_dist: float = float("inf")  # best after step 0: the online policy, never the prior
+    online_best_step: int = -1
+    online_best_actor: dict | None = None
     final_actor: dict | None = None
     interventions: int = 0
     wall: float = 0.0
@@ -274,6 +301,9 @@ def train_arm(
         if r.mean_dist < res.best_dist:  # strict: ties keep the earlier (cheaper) checkpoint
             res.best_dist, res.best_step = r.mean_dist, step
             res.best_actor = copy.deepcopy(sac.actor.state_dict())
+        if step > 0 and r.mean_dist < res.online_best_dist:
+            res.online_best_dist, res.online_best_step = r.mean_dist, step
+            res.online_best_actor = copy.deepcopy(sac.actor.state_dict())
         hooks.on_eval(arm, step, r)
 
     def save(step: int, obs: np.ndarray, done: bool) -> None:
@@ -543,7 +573,7 @@ def _run(cfg: RunConfig, out: Path, state: Path, hooks: Hooks, wall: dict) -> di
 
     # -- the two online arms, one loop
     results: dict[str, ArmResult] = {}
-    for arm in ARMS:
+    for arm in cfg.arm_list():
         if arm == "hil":  # primed actor and critics; corrections pre-loaded; no warm-up
             a, c, ct = copy.deepcopy(actor), copy.deepcopy(critic), copy.deepcopy(critic_target)
             replay = fresh_replay(arm, cfg.hil_steps, True)
@@ -563,10 +593,16 @@ def _run(cfg: RunConfig, out: Path, state: Path, hooks: Hooks, wall: dict) -> di
     t = time.perf_counter()
     tests: dict[str, dict] = {"prior": _eval_dict(prior_test)}
     for arm, r in results.items():
-        for which, sd in (("best", r.best_actor), ("final", r.final_actor)):
+        for which, sd in (
+            ("best", r.best_actor),
+            ("final", r.final_actor),
+            ("online", r.online_best_actor),
+        ):
             pol, _ = make_nets(cfg, "eval/shell")
             pol.load_state_dict(sd)
             tests[f"{arm}_{which}"] = _eval_dict(test(TorchPolicy(pol)))
+            if which == "online":
+                continue
             if which == "best":
                 atomic_torch_save(
                     out / f"{arm}_actor.pt",
@@ -589,16 +625,10 @@ def _run(cfg: RunConfig, out: Path, state: Path, hooks: Hooks, wall: dict) -> di
         cfg, corr, prior_val, random_val, expert_val, results, tests, wall, prior_hist
     )
     if hooks.rec is not None:
-        hooks.rec.log_final(
-            {
-                "prior": tests["prior"]["success_rate"],
-                "hil": tests["hil_best"]["success_rate"],
-                "scratch": tests["scratch_best"]["success_rate"],
-            }
-        )
-        from hilserl.recording import RerunRecorder  # noqa: F401  (loaded by Hooks)
-
-        for arm in ("hil", "scratch"):
+        rates = {"prior": tests["prior"]["success_rate"]}
+        rates |= {arm: tests[f"{arm}_best"]["success_rate"] for arm in results}
+        hooks.rec.log_final(rates)
+        for arm in results:
             pol, _ = make_nets(cfg, "eval/shell")
             pol.load_state_dict(results[arm].best_actor)
             env = gym.make(cfg.env_id, success_radius=cfg.success_radius)
@@ -611,7 +641,7 @@ def _run(cfg: RunConfig, out: Path, state: Path, hooks: Hooks, wall: dict) -> di
         from hilserl.policies import load_policy
         from hilserl.render import render_rollouts
 
-        pols = {n: load_policy(n, out) for n in ("hil", "scratch")}
+        pols = {n: load_policy(n, out) for n in results}
         render_rollouts(pols, list(seeds["test"])[:3], out / "video.mp4")
     return m
 
@@ -620,9 +650,6 @@ def build_metrics(
     cfg, corr, prior_val, random_val, expert_val, results, tests, wall, prior_hist
 ) -> dict:
     thr = cfg.threshold
-    hil, scr = results["hil"], results["scratch"]
-    hb, sb = tests["hil_best"], tests["scratch_best"]
-    lo, hi = newcombe_diff_interval(hb["successes"], hb["n"], sb["successes"], sb["n"])
     m = {
         "seed": cfg.seed,
         "env_id": cfg.env_id,
@@ -640,25 +667,36 @@ def build_metrics(
         "prior_test_dist": tests["prior"]["dist"],
         "prior_success_rate": tests["prior"]["success_rate"],
         "prior_successes": tests["prior"]["successes"],
-        "hil_steps_to_threshold": steps_to_threshold(hil.curve["steps"], hil.curve["dist"], thr),
-        "scratch_steps_to_threshold": steps_to_threshold(
-            scr.curve["steps"], scr.curve["dist"], thr
-        ),
-        "diff_ci_lo": lo,
-        "diff_ci_hi": hi,
-        "gap_significant": bool(lo > 0 or hi < 0),
+        "arms": list(results),
         "curves": {a: r.curve for a, r in results.items()},
         "prior_history": prior_hist,
-        "interventions": hil.interventions,
+        "interventions": results["hil"].interventions if "hil" in results else 0,
         "wall_clock": {k: round(v, 3) for k, v in wall.items()},
         "selection": "best checkpoint chosen on validation seeds; success rates on test seeds",
     }
     if cfg.swept:
         m["swept"] = {"flag": cfg.swept, "value": getattr(cfg, cfg.swept.replace("-", "_"))}
-    for arm, r in results.items():
-        b, f = tests[f"{arm}_best"], tests[f"{arm}_final"]
+    k_prior, n = tests["prior"]["successes"], tests["prior"]["n"]
+    for arm in ARMS:
+        if arm not in results:  # arm not run (--arms): its figures are absent, not invented
+            m |= {f"{arm}_{k}": None for k in ("steps_to_threshold", "best_dist", "best_step",
+                  "success_rate", "successes", "final_dist", "final_success_rate",
+                  "final_successes", "online_best_dist", "online_max_dist")}  # fmt: skip
+            continue
+        r = results[arm]
+        b, f, o = tests[f"{arm}_best"], tests[f"{arm}_final"], tests[f"{arm}_online"]
         online = [d for s, d in zip(r.curve["steps"], r.curve["dist"], strict=True) if s > 0]
+        f_lo, f_hi = newcombe_diff_interval(f["successes"], n, k_prior, n)
+        o_lo, o_hi = newcombe_diff_interval(o["successes"], n, k_prior, n)
         m |= {
+            f"{arm}_steps_to_threshold": steps_to_threshold(r.curve["steps"], r.curve["dist"], thr),
+            f"{arm}_online_best_step": r.online_best_step,
+            f"{arm}_online_successes": o["successes"],
+            f"{arm}_online_success_rate": o["success_rate"],
+            f"{arm}_online_test_dist": o["dist"],
+            # the online policy against the prior alone: does fine-tuning improve it?
+            f"{arm}_final_vs_prior_ci": [f_lo, f_hi],
+            f"{arm}_online_vs_prior_ci": [o_lo, o_hi],
             f"{arm}_best_dist": r.best_dist,
             f"{arm}_best_step": r.best_step,
             f"{arm}_test_dist": b["dist"],
@@ -670,6 +708,11 @@ def build_metrics(
             f"{arm}_online_best_dist": min(online) if online else None,
             f"{arm}_online_max_dist": max(online) if online else None,
         }
+    if "hil" in results and "scratch" in results:
+        lo, hi = newcombe_diff_interval(m["hil_successes"], n, m["scratch_successes"], n)
+        m |= {"diff_ci_lo": lo, "diff_ci_hi": hi, "gap_significant": bool(lo > 0 or hi < 0)}
+    else:
+        m |= {"diff_ci_lo": None, "diff_ci_hi": None, "gap_significant": None}
     return m
 
 
@@ -677,33 +720,64 @@ def format_summary(m: dict) -> str:
     """The headline and the ablation, as printed at the end of ``hilserl run``."""
     n = m["n_pooled"]
 
-    def sts(v):
+    def sts(v, arm=""):
+        if arm and m[f"{arm}_successes"] is None:
+            return "not run"
         return "not reached" if v is None else f"{v:,}"
 
     def succ(k):
         lo, hi = wilson_interval(k, n)
         return f"{k:>2}/{n} = {k / n:.2f} [{lo:.2f}, {hi:.2f}]"
 
+    def row(name, arm):
+        if m[f"{arm}_successes"] is None:
+            return f"  {name:<22}(not run)"
+        return (
+            f"  {name:<22}{succ(m[f'{arm}_successes']):<28}"
+            f"{m[f'{arm}_best_dist']:>10.4f}{m[f'{arm}_final_dist']:>12.4f}"
+        )
+
+    def ci(key):
+        v = m.get(key)
+        return "n/a" if v is None else f"[{v[0]:+.2f}, {v[1]:+.2f}]"
+
+    if m["diff_ci_lo"] is None:
+        diff = "  difference HIL - scratch: n/a (one arm not run)"
+    else:
+        sig = m["gap_significant"]
+        diff = (
+            f"  difference HIL - scratch: [{m['diff_ci_lo']:+.2f}, {m['diff_ci_hi']:+.2f}] "
+            f"({'significant' if sig else 'not significant'}: "
+            f"{'excludes' if sig else 'includes'} zero)"
+        )
+    hil_online = (
+        ""
+        if m["hil_successes"] is None
+        else f"  HIL-SERL online policy vs prior alone: final {ci('hil_final_vs_prior_ci')}, "
+        f"best after step 0 {ci('hil_online_vs_prior_ci')}; worst online eval "
+        f"{m['hil_online_max_dist']:.4f} m"
+    )
     lines = [
         f"headline (seed {m['seed']}, threshold {m['threshold']:.2f} m): samples-to-threshold "
-        f"HIL-SERL {sts(m['hil_steps_to_threshold'])}, "
-        f"scratch {sts(m['scratch_steps_to_threshold'])}",
+        f"HIL-SERL {sts(m['hil_steps_to_threshold'], 'hil')}, "
+        f"scratch {sts(m['scratch_steps_to_threshold'], 'scratch')}",
         f"random policy {m['random_eval_dist']:.3f} m, expert {m['expert_eval_dist']:.4f} m "
         f"(validation seeds)",
         "",
         f"ablation (success at {m['success_radius']:.2f} m on {n} test seeds, Wilson 95% CI)",
         f"  {'arm':<22}{'success':<28}{'best dist':>10}{'final dist':>12}",
         f"  {'prior alone (0 online)':<22}{succ(m['prior_successes']):<28}"
-        f"{m['prior_eval_dist']:>10.4f}{m['prior_eval_dist']:>12.4f}",
-        f"  {'scratch':<22}{succ(m['scratch_successes']):<28}"
-        f"{m['scratch_best_dist']:>10.4f}{m['scratch_final_dist']:>12.4f}",
-        f"  {'HIL-SERL':<22}{succ(m['hil_successes']):<28}"
-        f"{m['hil_best_dist']:>10.4f}{m['hil_final_dist']:>12.4f}",
-        f"  final online policy success: HIL-SERL {m['hil_final_successes']}/{n}, "
-        f"scratch {m['scratch_final_successes']}/{n}",
-        f"  difference HIL - scratch: [{m['diff_ci_lo']:+.2f}, {m['diff_ci_hi']:+.2f}] "
-        f"({'significant' if m['gap_significant'] else 'not significant'}: "
-        f"{'excludes' if m['gap_significant'] else 'includes'} zero)",
+        f"{m['prior_eval_dist']:>10.4f}{m['prior_test_dist']:>12.4f}",
+        row("scratch", "scratch"),
+        row("HIL-SERL", "hil"),
+        "  final online policy success: "
+        + ", ".join(
+            f"{name} {m[f'{arm}_final_successes']}/{n}"
+            for name, arm in (("HIL-SERL", "hil"), ("scratch", "scratch"))
+            if m[f"{arm}_final_successes"] is not None
+        ),
+        diff,
+        hil_online,
         "",
         "wall-clock: " + ", ".join(f"{k} {v:.1f} s" for k, v in m["wall_clock"].items()),
     ]

@@ -31,7 +31,11 @@ def _uniform_(t: torch.Tensor, bound: float, gen: torch.Generator) -> None:
 
 def _scale(obs_scale, obs_dim: int) -> torch.Tensor:
     """Per-component input scale (the networks see ``obs / scale``); ones when not given."""
-    s = torch.ones(obs_dim) if obs_scale is None else torch.as_tensor(obs_scale, dtype=torch.float32)
+    s = (
+        torch.ones(obs_dim)
+        if obs_scale is None
+        else torch.as_tensor(obs_scale, dtype=torch.float32)
+    )
     if s.shape != (obs_dim,) or not (s > 0).all():
         raise ValueError(f"obs_scale must be {obs_dim} positive numbers")
     return s.clone()

@@ -161,9 +161,15 @@ def sweep(
         if "error" not in r:
             print(f"  {r['out']}: HIL-SERL {r['hil']}, scratch {r['scratch']} ({r['wall']:.0f} s)")
     print(f"sweep wall-clock: {wall:.1f} s for {len(todo)} runs")
-    paths = write_report([out], out / "report")
-    print(paths["txt"].read_text(), end="")
-    print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
+    if "scratch" in base.arm_list():
+        paths = write_report([out], out / "report")
+        print(paths["txt"].read_text(), end="")
+        print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
+    else:  # HIL-only ablation runs: the online-vs-prior table instead of the HIL-vs-scratch ledger
+        from eval import ablation
+
+        paths = {}
+        print(ablation.to_text([ablation.variant_row(out.name, ablation.load_variant(out))]))
     if failed:
         raise SweepFailed(f"{len(failed)} run(s) failed, first: {failed[0]['error']}")
     return {"wall": wall, "results": results, "report": paths}

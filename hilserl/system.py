@@ -27,6 +27,9 @@ def tune_malloc() -> bool:
     except OSError:
         return False
     m_trim_threshold, m_mmap_threshold = -1, -3  # from <malloc.h>
-    ok = libc.mallopt(m_mmap_threshold, 256 << 20) == 1 and libc.mallopt(m_trim_threshold, 1 << 30) == 1
+    ok = (
+        libc.mallopt(m_mmap_threshold, 256 << 20) == 1
+        and libc.mallopt(m_trim_threshold, 1 << 30) == 1
+    )
     _DONE = ok
     return ok

@@ -44,11 +44,18 @@ def test_baseline_smoke(hilserl_cmd):
 
 def test_run_smoke_artefacts(smoke_run):
     out, p = smoke_run
-    for name in ("config.json", "metrics.json", "hil_actor.pt", "scratch_actor.pt",
-                 "prior_actor.pt", "curve.png", "corrections.pt"):
+    for name in (
+        "config.json",
+        "metrics.json",
+        "hil_actor.pt",
+        "scratch_actor.pt",
+        "prior_actor.pt",
+        "curve.png",
+        "corrections.pt",
+    ):
         assert (out / name).is_file(), name
     m = json.loads((out / "metrics.json").read_text())
-    assert METRIC_KEYS <= set(m)
+    assert set(m) >= METRIC_KEYS
     assert m["curves"]["hil"]["steps"][0] == 0 and m["curves"]["hil"]["steps"][-1] == 200
     assert m["curves"]["hil"]["dist"][0] == pytest.approx(m["prior_eval_dist"])
     assert 0 <= m["hil_success_rate"] <= 1 and m["diff_ci_lo"] <= m["diff_ci_hi"]

@@ -61,7 +61,7 @@ NUMERIC_FLAGS = ["seed", "corr-episodes", "prior-steps", "hil-steps", "scratch-s
 @given(
     flag=st.sampled_from(NUMERIC_FLAGS),
     value=st.one_of(
-        st.integers(-10**12, 10**12).map(str),
+        st.integers(-(10**12), 10**12).map(str),
         st.floats(allow_nan=True, allow_infinity=True).map(str),
         st.text(max_size=8),
     ),
@@ -105,8 +105,11 @@ class Evil:
 @pytest.fixture(scope="module")
 def finished_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("r") / "run"
-    subprocess.run([sys.executable, "-m", "hilserl.cli", "run", "--smoke", "--out", str(out),
-                    "--quiet"], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "hilserl.cli", "run", "--smoke", "--out", str(out), "--quiet"],
+        check=True,
+        capture_output=True,
+    )
     return out
 
 
@@ -166,8 +169,20 @@ def test_render_cli_on_bad_run_dirs_is_one_line(finished_run, tmp_path, hilserl_
     not_run = tmp_path / "empty"
     not_run.mkdir()
     for run_dir, needle in [(not_run, "not a run directory"), (tmp_path / "nope", "not found")]:
-        p = subprocess.run([*hilserl_cmd, "render", "--run", str(run_dir), "--policy", "hil",
-                            "--out", str(tmp_path / "v.mp4")], capture_output=True, text=True)
+        p = subprocess.run(
+            [
+                *hilserl_cmd,
+                "render",
+                "--run",
+                str(run_dir),
+                "--policy",
+                "hil",
+                "--out",
+                str(tmp_path / "v.mp4"),
+            ],
+            capture_output=True,
+            text=True,
+        )
         assert p.returncode == 2 and needle in p.stderr and "Traceback" not in p.stderr
         assert len(p.stderr.strip().splitlines()) == 1
 
@@ -180,8 +195,9 @@ def test_unwritable_output_folder_is_one_line(hilserl_cmd, tmp_path):
         ro.mkdir()
         ro.chmod(0o500)
         target = str(ro / "run")
-    p = subprocess.run([*hilserl_cmd, "run", "--smoke", "--out", target, "--quiet"],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [*hilserl_cmd, "run", "--smoke", "--out", target, "--quiet"], capture_output=True, text=True
+    )
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) == 1
 
@@ -206,10 +222,15 @@ def test_config_rejects_overlapping_eval_and_training_seeds():
 # ---- kill mid-way, then resume ---------------------------------------------------------------
 def test_sigterm_keeps_finished_artefacts_and_resume_matches_uninterrupted(tmp_path, hilserl_cmd):
     ref, cut = tmp_path / "ref", tmp_path / "cut"
-    subprocess.run([*hilserl_cmd, "run", *SMALL, "--out", str(ref)], check=True,
-                   capture_output=True)
-    proc = subprocess.Popen([*hilserl_cmd, "run", *SMALL, "--out", str(cut)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    subprocess.run(
+        [*hilserl_cmd, "run", *SMALL, "--out", str(ref)], check=True, capture_output=True
+    )
+    proc = subprocess.Popen(
+        [*hilserl_cmd, "run", *SMALL, "--out", str(cut)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.time() + 120
     while not (cut / "state" / "scratch.pt").exists():  # the HIL arm is done, scratch under way
         assert proc.poll() is None and time.time() < deadline, proc.communicate()
@@ -224,8 +245,9 @@ def test_sigterm_keeps_finished_artefacts_and_resume_matches_uninterrupted(tmp_p
     # a finished arm's state survives intact and loads
     torch.load(cut / "state" / "hil.pt", weights_only=True)
 
-    p = subprocess.run([*hilserl_cmd, "run", *SMALL, "--out", str(cut), "--resume"],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [*hilserl_cmd, "run", *SMALL, "--out", str(cut), "--resume"], capture_output=True, text=True
+    )
     assert p.returncode == 0, p.stderr
     a = json.loads((ref / "metrics.json").read_text())
     b = json.loads((cut / "metrics.json").read_text())
@@ -234,13 +256,20 @@ def test_sigterm_keeps_finished_artefacts_and_resume_matches_uninterrupted(tmp_p
 
 
 def test_resume_refuses_changed_settings_and_missing_runs(tmp_path, hilserl_cmd):
-    p = subprocess.run([*hilserl_cmd, "run", "--smoke", "--out", str(tmp_path / "none"),
-                        "--resume"], capture_output=True, text=True)
+    p = subprocess.run(
+        [*hilserl_cmd, "run", "--smoke", "--out", str(tmp_path / "none"), "--resume"],
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2 and "nothing to resume" in p.stderr
     out = tmp_path / "r"
     out.mkdir()
-    atomic_write_json(out / "config.json", {**RunConfig(smoke=True).resolved().__dict__,
-                                            "seed": 99})
-    p = subprocess.run([*hilserl_cmd, "run", "--smoke", "--out", str(out), "--resume"],
-                       capture_output=True, text=True)
+    atomic_write_json(
+        out / "config.json", {**RunConfig(smoke=True).resolved().__dict__, "seed": 99}
+    )
+    p = subprocess.run(
+        [*hilserl_cmd, "run", "--smoke", "--out", str(out), "--resume"],
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2 and "differ" in p.stderr and "seed" in p.stderr

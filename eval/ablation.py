@@ -1,0 +1,114 @@
+"""The online fine-tuning ablation: does a setting make the *online* policy better than the prior?
+
+Each variant is a folder of finished runs (one per training seed), e.g. the output of
+``hilserl sweep --out runs/ablation/<variant> ...``. Improvement is judged on the online policy
+only: the final one, and the best checkpoint chosen after step 0 (never the prior itself).
+Success is pooled over seeds and test episodes (each episode one Bernoulli draw; seed-to-seed
+spread is in the per-seed columns) with a Wilson interval; the difference against the prior
+alone is Newcombe's hybrid score interval on the pooled counts.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+
+from eval.stats import excludes_zero, newcombe_diff_interval, wilson_interval
+
+
+def load_variant(folder: Path) -> list[dict]:
+    runs = []
+    for m in sorted(Path(folder).glob("**/metrics.json")):
+        if "report" not in m.parts:
+            runs.append(json.loads(m.read_text()))
+    if not runs:
+        raise FileNotFoundError(f"no finished runs under {folder}")
+    return sorted(runs, key=lambda r: r["seed"])
+
+
+def _pooled(runs: list[dict], key: str) -> tuple[int, int]:
+    return sum(r[key] for r in runs), sum(r["n_pooled"] for r in runs)
+
+
+def variant_row(name: str, runs: list[dict]) -> dict:
+    thr = runs[0]["threshold"]
+    kp, n = _pooled(runs, "prior_successes")
+    kf, _ = _pooled(runs, "hil_final_successes")
+    ko, _ = _pooled(runs, "hil_online_successes")
+    row = {
+        "variant": name,
+        "seeds": [r["seed"] for r in runs],
+        "n": n,
+        "prior": (kp, *wilson_interval(kp, n)),
+        "final": (kf, *wilson_interval(kf, n)),
+        "online_best": (ko, *wilson_interval(ko, n)),
+        "final_vs_prior": newcombe_diff_interval(kf, n, kp, n),
+        "online_vs_prior": newcombe_diff_interval(ko, n, kp, n),
+        "mean_online_best_dist": statistics.fmean(r["hil_online_best_dist"] for r in runs),
+        "mean_final_dist": statistics.fmean(r["hil_final_dist"] for r in runs),
+        "steps_to_threshold": [r["hil_steps_to_threshold"] for r in runs],
+        "worst_online_dist": max(r["hil_online_max_dist"] for r in runs),
+        "collapsed_seeds": sum(r["hil_online_max_dist"] >= thr for r in runs),
+        "interventions": sum(r.get("interventions", 0) for r in runs),
+        "hil_wall_s": statistics.fmean(r["wall_clock"]["hil"] for r in runs),
+        "per_seed_final": [f"{r['hil_final_successes']}/{r['n_pooled']}" for r in runs],
+    }
+    row["final_vs_prior_significant"] = excludes_zero(*row["final_vs_prior"])
+    if all(r.get("scratch_successes") is not None for r in runs):
+        ks, _ = _pooled(runs, "scratch_successes")
+        row["scratch"] = (ks, *wilson_interval(ks, n))
+        row["scratch_steps_to_threshold"] = [r["scratch_steps_to_threshold"] for r in runs]
+    return row
+
+
+def build(folders: list[Path]) -> list[dict]:
+    return [variant_row(Path(f).name, load_variant(Path(f))) for f in folders]
+
+
+def _succ(t) -> str:
+    k, lo, hi = t
+    return f"{k} [{lo:.2f},{hi:.2f}]"
+
+
+def _steps(v) -> str:
+    return "/".join("-" if s is None else f"{s // 1000}k" if s else "0" for s in v)
+
+
+COLUMNS = [
+    ("variant", lambda r: r["variant"]),
+    ("N", lambda r: str(r["n"])),
+    ("prior", lambda r: _succ(r["prior"])),
+    ("final online", lambda r: _succ(r["final"])),
+    ("best online", lambda r: _succ(r["online_best"])),
+    ("final - prior", lambda r: "[{:+.2f},{:+.2f}]".format(*r["final_vs_prior"])
+     + ("*" if r["final_vs_prior_significant"] else "")),
+    ("per seed", lambda r: " ".join(r["per_seed_final"])),
+    ("best d", lambda r: f"{r['mean_online_best_dist']:.4f}"),
+    ("final d", lambda r: f"{r['mean_final_dist']:.4f}"),
+    ("worst d", lambda r: f"{r['worst_online_dist']:.3f}"),
+    ("steps-to-thr", lambda r: _steps(r["steps_to_threshold"])),
+    ("interv.", lambda r: str(r["interventions"])),
+    ("HIL s", lambda r: f"{r['hil_wall_s']:.0f}"),
+    ("scratch", lambda r: _succ(r["scratch"]) if "scratch" in r else "-"),
+]  # fmt: skip
+
+LEGEND = (
+    "success at the success radius on held-out test seeds, pooled over seeds (k of N, Wilson 95%);"
+    " final/best online = the last policy / the best checkpoint after step 0; final - prior ="
+    " Newcombe 95% CI (* excludes zero); d = mean final distance (m); worst d = highest online"
+    " eval distance on any seed (>= threshold is a collapse); steps-to-thr per seed; HIL s ="
+    " mean wall-clock of the online phase"
+)
+
+
+def to_text(rows: list[dict], markdown: bool = False) -> str:
+    head = [c for c, _ in COLUMNS]
+    body = [[f(r) for _, f in COLUMNS] for r in rows]
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(b) + " |" for b in body]
+        return "\n".join(lines) + "\n\n" + LEGEND + "\n"
+    widths = [max(len(x) for x in col) for col in zip(head, *body, strict=True)]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+    return "\n".join([fmt.format(*head), *(fmt.format(*b) for b in body), "", LEGEND]) + "\n"
