@@ -142,7 +142,7 @@ def sweep(
         if backend == "ray":
             results = _run_ray(todo, ray_address, bar)
         elif todo:
-            _run_local(todo, workers, bar, results)
+            run_local(todo, workers, bar, results)
     except KeyboardInterrupt:
         bar.close()
         done = [c.out for c in jobs if status(c) == "finished"]
@@ -175,7 +175,7 @@ def sweep(
     return {"wall": wall, "results": results, "report": paths}
 
 
-def _run_local(todo, workers: int, bar, results: list) -> None:
+def run_local(todo, workers: int, bar, results: list) -> None:
     ctx = mp.get_context("spawn")  # fresh interpreters: no forked torch/OpenMP state
     pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
     futs = [pool.submit(run_job, dataclasses.asdict(p)) for _, p in todo]

@@ -1,0 +1,80 @@
+"""The online fine-tuning ablation (what makes HIL-SERL *improve* its prior), on seeds 0-2.
+
+    .venv/bin/python benchmarks/ablation.py [--seeds 0 1 2] [--workers 2] [--only ref bc ...]
+
+Every variant is plain ``hilserl run`` flags, run HIL-SERL-only (``--arms hil``: the comparison
+here is the online policy against the prior alone) into ``runs/ablation/<variant>/seed<S>``,
+all jobs in one process pool; finished runs are skipped, so an interrupted ablation resumes.
+Then it prints ``hilserl report --ablation`` over the variants. The recommended setting is run
+with both arms by ``hilserl sweep`` (see README), so scratch SAC gets the same stabilizers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from eval import ablation
+from hilserl.cli import _config, build_parser
+from hilserl.config import RunConfig
+from hilserl.sweep import _prepare, plan, run_local
+
+# name -> flags, in the order of the README's table
+VARIANTS = {
+    "ref": [],  # the reference chapter's setting: plain SAC, uniform replay, UTD 1, twin critics
+    "symmetric": ["--symmetric"],
+    "layernorm": ["--layer-norm"],
+    "utd4": ["--utd", "4"],
+    "ensemble10": ["--n-critics", "10", "--target-subset", "2", "--actor-q", "mean"],
+    "autoalpha": ["--auto-alpha", "--target-entropy", "-1"],
+    "awac": ["--actor-objective", "awac"],
+    "sac_bc": ["--actor-objective", "sac_bc"],
+    "combo": ["--symmetric", "--layer-norm", "--actor-objective", "sac_bc"],
+    "combo_iv": ["--symmetric", "--layer-norm", "--actor-objective", "sac_bc", "--interventions"],
+}
+
+
+def variant_config(flags: list[str]) -> RunConfig:
+    ns = build_parser().parse_args(["run", *flags, "--arms", "hil", "--quiet"])
+    return _config(RunConfig, ns)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", default="runs/ablation")
+    p.add_argument("--only", nargs="+", default=None, choices=list(VARIANTS))
+    args = p.parse_args(argv)
+    names = args.only or list(VARIANTS)
+    out = Path(args.out)
+    jobs = []
+    for name in names:
+        for cfg in plan(variant_config(VARIANTS[name]), args.seeds, out / name):
+            prepared = _prepare(cfg)
+            if prepared is not None:
+                jobs.append((cfg, prepared))
+    print(f"ablation: {len(names)} variants x {len(args.seeds)} seeds, {len(jobs)} runs to do",
+          flush=True)
+    t = time.perf_counter()
+    results: list[dict] = []
+    if jobs:
+        run_local(jobs, args.workers, _NoBar(), results)
+    failed = [r for r in results if "error" in r]
+    print(f"ablation wall-clock: {time.perf_counter() - t:.0f} s, {len(failed)} failed")
+    rows = ablation.build([out / n for n in names])
+    print(ablation.to_text(rows))
+    (out / "ablation.md").write_text(ablation.to_text(rows, markdown=True))
+    return 1 if failed else 0
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        print(".", end="", flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+

@@ -1,0 +1,61 @@
+"""The online loop's options: interventions land in both buffers and are counted; arms skip."""
+
+import copy
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hilserl.config import RunConfig, seed_sets
+from hilserl.evaluate import Evaluator
+from hilserl.experiment import (
+    Hooks,
+    Intervener,
+    collect_corrections,
+    make_nets,
+    make_replay,
+    sac_config,
+    torch_gen,
+    train_arm,
+)
+from hilserl.sac import SAC
+
+
+def test_intervener_rule():
+    iv = Intervener(patience=3, steps=2, min_dist=0.03)
+    for d in (0.2, 0.15, 0.15, 0.15):  # improves, then stalls 2 steps: not yet
+        assert not iv.should_intervene()
+        iv.observe(d, was_expert=False)
+    assert not iv.should_intervene()
+    iv.observe(0.15, was_expert=False)  # third stalled step of the policy
+    iv.observe(0.15, was_expert=False)
+    assert iv.should_intervene() and iv.should_intervene() and not iv.should_intervene()
+    iv.reset()
+    for _ in range(10):  # stalled but already close: never intervene
+        iv.observe(0.01, was_expert=False)
+    assert not iv.should_intervene()
+
+
+def test_interventions_go_to_both_buffers_and_count_as_online_samples(tmp_path):
+    cfg = RunConfig(seed=0, corr_episodes=2, hil_steps=300, eval_interval=100, eval_episodes=3,
+                    batch_size=32, hidden=[32, 32], interventions=True, intervene_patience=2,
+                    quiet=True, out=str(tmp_path))
+    corr = collect_corrections(cfg.env_id, seed_sets(cfg)["corrections"])
+    n_corr = corr["obs"].shape[0]
+    actor, critic = make_nets(cfg, "t")
+    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "t"))
+    replay = make_replay(cfg, "hil", corr, cfg.hil_steps, extra_corr=cfg.hil_steps)
+    ev = Evaluator(cfg.env_id, seed_sets(cfg)["validation"])
+    res = train_arm("hil", cfg, sac, replay, ev, cfg.hil_steps, 0, Path(tmp_path) / "s.pt",
+                    Hooks(cfg, Path(tmp_path)))
+    assert res.interventions > 0  # an untrained actor stalls: the expert steps in
+    assert replay.n_online == cfg.hil_steps  # every env step, expert or policy, is online data
+    assert replay.n_corr == n_corr + res.interventions  # and expert steps are corrections too
+    # the intervention rows are identical in both regions
+    new_corr = replay.data[n_corr : replay.n_corr]
+    online = replay.data[replay.corr_capacity : replay.corr_capacity + replay.n_online]
+    matches = (new_corr[:, None, :] == online[None, :, :]).all(-1).any(1)
+    assert bool(matches.all())
+    assert res.curve["interventions"][-1] == res.interventions
+    assert np.all(np.diff(res.curve["interventions"]) >= 0)
+    assert torch.isfinite(replay.data).all()
