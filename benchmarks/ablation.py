@@ -56,8 +56,10 @@ def main(argv=None) -> int:
             prepared = _prepare(cfg)
             if prepared is not None:
                 jobs.append((cfg, prepared))
-    print(f"ablation: {len(names)} variants x {len(args.seeds)} seeds, {len(jobs)} runs to do",
-          flush=True)
+    print(
+        f"ablation: {len(names)} variants x {len(args.seeds)} seeds, {len(jobs)} runs to do",
+        flush=True,
+    )
     t = time.perf_counter()
     results: list[dict] = []
     if jobs:
@@ -77,4 +79,3 @@ class _NoBar:
 
 if __name__ == "__main__":
     sys.exit(main())
-

@@ -105,9 +105,13 @@ def cmd_baseline(ns: argparse.Namespace) -> int:
         print(json.dumps(res, sort_keys=True))
     else:
         print(f"{cfg.policy} policy over {res['episodes']} episodes (seeds {res['seed_start']}..):")
+
+        def m(d):  # the expert ends within micrometres: keep its figure readable
+            return f"{d:.2e} m" if d < 1e-3 else f"{d:.4f} m"
+
         print(
-            f"  mean final distance {res['mean_final_distance']:.4f} m "
-            f"(std {res['std_final_distance']:.4f}, max {res['max_final_distance']:.4f})"
+            f"  mean final distance {m(res['mean_final_distance'])} "
+            f"(std {m(res['std_final_distance'])}, max {m(res['max_final_distance'])})"
         )
         print(f"  mean return         {res['mean_return']:.3f}")
         print(f"  success rate        {res['success_rate']:.3f} at {cfg.success_radius} m")

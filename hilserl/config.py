@@ -90,6 +90,11 @@ class RunConfig:
     # ---- machinery ---------------------------------------------------------------------------
     device: str = opt("cpu", "torch device: cpu or cuda")
     torch_threads: int = opt(1, "torch intra-op threads (1 per worker; results depend on it)")
+    parallel_arms: bool = opt(
+        True,
+        "run the scratch arm in a second process beside prior and "
+        "HIL-SERL (same numbers; ~2x faster on 2 cores)",
+    )
     smoke: bool = opt(False, "tiny budgets for a seconds-long end-to-end check")
     force: bool = opt(False, "overwrite a finished run in --out")
     resume: bool = opt(False, "continue an interrupted run in --out from its last saved state")

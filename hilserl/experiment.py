@@ -9,11 +9,15 @@ and reaches the same numbers as an uninterrupted one.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+import multiprocessing as mp
+import os
 import signal
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -193,7 +197,7 @@ def env_state(env) -> dict:
     }
 
 
-def restore_env_state(env, s: dict) -> np.ndarray:
+def restore_env_state(env, s: dict) -> None:
     import mujoco
 
     u = env.unwrapped
@@ -205,7 +209,6 @@ def restore_env_state(env, s: dict) -> np.ndarray:
     u.data.mocap_pos[:] = s["mocap"].numpy()
     u._t = int(s["t"])
     mujoco.mj_forward(u.model, u.data)
-    return u._get_obs()
 
 
 # ---- interventions -----------------------------------------------------------------------------
@@ -324,7 +327,7 @@ def train_arm(
         snap = safe_torch_load(state_path)
         sac.load_state_dict(snap["sac"])
         replay.load_state_dict(snap["replay"])
-        obs = restore_env_state(env, snap["env"])
+        restore_env_state(env, snap["env"])
         obs = snap["obs"].numpy()
         rng.bit_generator.state = snap["rng"]
         intervener.load(snap["intervener"])
@@ -394,6 +397,7 @@ class Hooks:
         self.quiet = cfg.quiet or not sys.stderr.isatty()
         self.stop = False
         self.rec = None
+        self.children: list = []  # process pools to stop on interrupt
         if cfg.rerun:
             from hilserl.recording import RerunRecorder
 
@@ -416,13 +420,25 @@ class Hooks:
         if self.rec is not None:
             self.rec.log_prior(step, float(info["critic_loss"]), float(info["actor_loss"]))
 
-    def on_eval(self, arm: str, step: int, r: EvalResult) -> None:
+    def on_eval(
+        self, arm: str, step: int, r: EvalResult, success_rate: float | None = None
+    ) -> None:
         if self.rec is not None:
-            self.rec.log_eval(arm, step, r.mean_dist, r.success_rate)
+            rate = r.success_rate if success_rate is None else success_rate
+            self.rec.log_eval(arm, step, r.mean_dist, rate)
 
     def check_interrupt(self) -> None:
         if self.stop:
             raise Interrupted("interrupted")
+
+    def stop_children(self) -> None:
+        """SIGTERM each child (it stops at its next step, its last eval state kept), then wait."""
+        for pool in self.children:
+            for proc in list((pool._processes or {}).values()):
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(proc.pid, signal.SIGTERM)
+            pool.shutdown(wait=True, cancel_futures=True)
+        self.children.clear()
 
     def install_signals(self):
         def handler(signum, frame):
@@ -452,7 +468,7 @@ def run(config: RunConfig) -> dict:
         raise RunFileError(f"nothing to resume in {out} (no config.json)")
     if cfg.resume:
         old = read_json(out / "config.json")
-        keep = {"resume", "force", "quiet", "video", "rerun", "out"}
+        keep = {"resume", "force", "quiet", "video", "rerun", "out", "parallel_arms"}
         diff = sorted(
             k
             for k, v in dataclasses.asdict(cfg).items()
@@ -482,24 +498,68 @@ def run(config: RunConfig) -> dict:
     t_run = time.perf_counter()
     try:
         metrics = _run(cfg, out, state, hooks, wall)
-    except Interrupted:
+    except (Interrupted, KeyboardInterrupt):
+        hooks.stop_children()
         kept = sorted(p.name for p in out.iterdir() if p.is_file())
         raise Interrupted(
             f"interrupted; kept {', '.join(kept) or 'nothing'} and state in {state}; "
             f"continue with: hilserl run --out {out} --resume (same flags)"
         ) from None
     finally:
+        hooks.stop_children()
         restore_signals()
         if hooks.rec is not None:
             hooks.rec.close()
-    metrics["wall_clock"]["this_invocation"] = round(time.perf_counter() - t_run, 3)
-    metrics["wall_clock"]["total"] = round(sum(wall.values()), 3)
+    # elapsed time of the invocation that finished the run (phases overlap with --parallel-arms)
+    metrics["wall_clock"]["total"] = round(time.perf_counter() - t_run, 3)
     atomic_write_json(out / "metrics.json", metrics)
     return metrics
 
 
+def scratch_arm(cfg: RunConfig, hooks: Hooks, val: Evaluator) -> ArmResult:
+    """The from-scratch arm: fresh networks, empty replay, random warm-up. Needs neither the
+    corrections nor the prior, so it can run beside them."""
+    actor, critic = make_nets(cfg, "scratch/init")
+    sac = SAC(
+        actor,
+        critic,
+        copy.deepcopy(critic),
+        sac_config(cfg),
+        torch_gen(cfg.seed, "scratch/sample", cfg.device),
+    )
+    replay = make_replay(cfg, "scratch", None, cfg.scratch_steps)
+    return train_arm(
+        "scratch",
+        cfg,
+        sac,
+        replay,
+        val,
+        cfg.scratch_steps,
+        cfg.learning_starts,
+        Path(cfg.out) / "state" / "scratch.pt",
+        hooks,
+    )
+
+
+def _scratch_worker(cfg_dict: dict) -> ArmResult:
+    """Child-process entry of ``--parallel-arms``: same config, same streams, same numbers."""
+    cfg = RunConfig(**cfg_dict)
+    tune_malloc()
+    torch.set_num_threads(cfg.torch_threads)
+    hooks = Hooks(dataclasses.replace(cfg, quiet=True, rerun=False), Path(cfg.out))
+    hooks.install_signals()
+    val = Evaluator(cfg.env_id, seed_sets(cfg)["validation"], cfg.success_radius)
+    return scratch_arm(cfg, hooks, val)
+
+
 def _run(cfg: RunConfig, out: Path, state: Path, hooks: Hooks, wall: dict) -> dict:
     seeds = seed_sets(cfg)
+    scratch_job = None
+    if cfg.parallel_arms and "scratch" in cfg.arm_list():
+        # a second process from the start: it shares nothing with corrections -> prior -> HIL
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"))
+        hooks.children.append(pool)
+        scratch_job = pool.submit(_scratch_worker, dataclasses.asdict(cfg))
     # -- corrections
     t = time.perf_counter()
     corr_path = out / "corrections.pt"
@@ -571,23 +631,34 @@ def _run(cfg: RunConfig, out: Path, state: Path, hooks: Hooks, wall: dict) -> di
         f"{wall['prior']:.1f} s)",
     )
 
-    # -- the two online arms, one loop
+    # -- the two online arms, one loop (train_arm); scratch may already be running beside us
     results: dict[str, ArmResult] = {}
-    for arm in cfg.arm_list():
-        if arm == "hil":  # primed actor and critics; corrections pre-loaded; no warm-up
-            a, c, ct = copy.deepcopy(actor), copy.deepcopy(critic), copy.deepcopy(critic_target)
-            replay = fresh_replay(arm, cfg.hil_steps, True)
-            budget, starts = cfg.hil_steps, 0
-        else:  # fresh networks, empty replay, random warm-up
-            a, c = make_nets(cfg, "scratch/init")
-            ct = copy.deepcopy(c)
-            replay = fresh_replay(arm, cfg.scratch_steps, False)
-            budget, starts = cfg.scratch_steps, cfg.learning_starts
-        sac = SAC(a, c, ct, sac_config(cfg), torch_gen(cfg.seed, f"{arm}/sample", cfg.device))
-        results[arm] = train_arm(
-            arm, cfg, sac, replay, val, budget, starts, state / f"{arm}.pt", hooks
+    if "hil" in cfg.arm_list():  # primed actor and critics; corrections pre-loaded; no warm-up
+        a, c, ct = copy.deepcopy(actor), copy.deepcopy(critic), copy.deepcopy(critic_target)
+        sac = SAC(a, c, ct, sac_config(cfg), torch_gen(cfg.seed, "hil/sample", cfg.device))
+        results["hil"] = train_arm(
+            "hil",
+            cfg,
+            sac,
+            fresh_replay("hil", cfg.hil_steps, True),
+            val,
+            cfg.hil_steps,
+            0,
+            state / "hil.pt",
+            hooks,
         )
-        wall[arm] = results[arm].wall
+    if "scratch" in cfg.arm_list():
+        if scratch_job is None:
+            results["scratch"] = scratch_arm(cfg, hooks, val)
+        else:
+            results["scratch"] = scratch_job.result()
+            for s, d, sr in zip(
+                *(results["scratch"].curve[k] for k in ("steps", "dist", "success_rate")),
+                strict=True,
+            ):
+                hooks.on_eval("scratch", s, EvalResult(np.array([d]), np.zeros(1), 1.0), sr)
+    for arm, r in results.items():
+        wall[arm] = r.wall
 
     # -- test-set evaluation of each arm's best and final policy
     t = time.perf_counter()

@@ -70,12 +70,18 @@ def test_run_smoke_artefacts(smoke_run):
 
 
 def test_same_seed_identical_metrics(smoke_run, tmp_path, hilserl_cmd):
+    """Bit-reproducible, and the scratch arm gives the same numbers whether it runs in its own
+    process beside the prior and HIL-SERL (the default) or after them."""
     out, _ = smoke_run
-    cli(hilserl_cmd, "run", "--smoke", "--seed", 0, "--out", tmp_path / "again", "--quiet")
+    cli(hilserl_cmd, "run", "--smoke", "--seed", 0, "--out", tmp_path / "again", "--quiet",
+        "--no-parallel-arms")
     a = json.loads((out / "metrics.json").read_text())
     b = json.loads((tmp_path / "again" / "metrics.json").read_text())
     a.pop("wall_clock"), b.pop("wall_clock")
     assert a == b
+    cli(hilserl_cmd, "run", "--smoke", "--seed", 1, "--out", tmp_path / "other", "--quiet")
+    c = json.loads((tmp_path / "other" / "metrics.json").read_text())
+    assert c["curves"] != a["curves"]  # and a different seed is a different run
 
 
 def test_finished_run_is_not_overwritten(smoke_run, hilserl_cmd):

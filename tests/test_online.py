@@ -37,17 +37,36 @@ def test_intervener_rule():
 
 
 def test_interventions_go_to_both_buffers_and_count_as_online_samples(tmp_path):
-    cfg = RunConfig(seed=0, corr_episodes=2, hil_steps=300, eval_interval=100, eval_episodes=3,
-                    batch_size=32, hidden=[32, 32], interventions=True, intervene_patience=2,
-                    quiet=True, out=str(tmp_path))
+    cfg = RunConfig(
+        seed=0,
+        corr_episodes=2,
+        hil_steps=300,
+        eval_interval=100,
+        eval_episodes=3,
+        batch_size=32,
+        hidden=[32, 32],
+        interventions=True,
+        intervene_patience=2,
+        quiet=True,
+        out=str(tmp_path),
+    )
     corr = collect_corrections(cfg.env_id, seed_sets(cfg)["corrections"])
     n_corr = corr["obs"].shape[0]
     actor, critic = make_nets(cfg, "t")
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "t"))
     replay = make_replay(cfg, "hil", corr, cfg.hil_steps, extra_corr=cfg.hil_steps)
     ev = Evaluator(cfg.env_id, seed_sets(cfg)["validation"])
-    res = train_arm("hil", cfg, sac, replay, ev, cfg.hil_steps, 0, Path(tmp_path) / "s.pt",
-                    Hooks(cfg, Path(tmp_path)))
+    res = train_arm(
+        "hil",
+        cfg,
+        sac,
+        replay,
+        ev,
+        cfg.hil_steps,
+        0,
+        Path(tmp_path) / "s.pt",
+        Hooks(cfg, Path(tmp_path)),
+    )
     assert res.interventions > 0  # an untrained actor stalls: the expert steps in
     assert replay.n_online == cfg.hil_steps  # every env step, expert or policy, is online data
     assert replay.n_corr == n_corr + res.interventions  # and expert steps are corrections too
