@@ -19,6 +19,11 @@ EVAL_SEED_START = 3_000_000  # validation rollouts: the learning curve and best-
 TEST_SEED_START = 4_000_000  # test rollouts: every reported success rate (never used to select)
 
 
+# The recommended online fine-tuning setting, chosen from the measured ablation
+# (benchmarks/ablation.py, README). The README's `Recommended:` line must match (tested).
+RECOMMENDED = ["--symmetric", "--layer-norm", "--actor-objective", "sac_bc"]
+
+
 def opt(default: Any, help: str, **kw) -> Any:
     """A dataclass field carrying its help text."""
     if isinstance(default, (list, dict, tuple)):

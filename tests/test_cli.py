@@ -73,8 +73,17 @@ def test_same_seed_identical_metrics(smoke_run, tmp_path, hilserl_cmd):
     """Bit-reproducible, and the scratch arm gives the same numbers whether it runs in its own
     process beside the prior and HIL-SERL (the default) or after them."""
     out, _ = smoke_run
-    cli(hilserl_cmd, "run", "--smoke", "--seed", 0, "--out", tmp_path / "again", "--quiet",
-        "--no-parallel-arms")
+    cli(
+        hilserl_cmd,
+        "run",
+        "--smoke",
+        "--seed",
+        0,
+        "--out",
+        tmp_path / "again",
+        "--quiet",
+        "--no-parallel-arms",
+    )
     a = json.loads((out / "metrics.json").read_text())
     b = json.loads((tmp_path / "again" / "metrics.json").read_text())
     a.pop("wall_clock"), b.pop("wall_clock")
@@ -119,3 +128,10 @@ def test_bad_input_one_line_nonzero_no_traceback(hilserl_cmd, tmp_path, args, ne
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1, p.stderr
     assert needle in lines[0]
+
+
+def test_progress_never_pollutes_piped_output(smoke_run, hilserl_cmd):
+    _, p = smoke_run  # stdout and stderr were pipes: no progress bars, clean text
+    assert "\r" not in p.stdout and "\r" not in p.stderr and "it/s" not in p.stderr
+    q = cli(hilserl_cmd, "baseline", "--policy", "random", "--episodes", 5, "--json")
+    assert json.loads(q.stdout)["episodes"] == 5 and q.stderr == ""
