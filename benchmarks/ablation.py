@@ -33,6 +33,9 @@ VARIANTS = {
     "sac_bc": ["--actor-objective", "sac_bc"],
     "combo": ["--symmetric", "--layer-norm", "--actor-objective", "sac_bc"],
     "combo_iv": ["--symmetric", "--layer-norm", "--actor-objective", "sac_bc", "--interventions"],
+    # added after utd4 alone was the only variant without a dip on its first seeds
+    "utd4_bc": ["--utd", "4", "--actor-objective", "sac_bc"],
+    "utd4_bc_iv": ["--utd", "4", "--actor-objective", "sac_bc", "--interventions"],
 }
 
 

@@ -21,7 +21,7 @@ TEST_SEED_START = 4_000_000  # test rollouts: every reported success rate (never
 
 # The recommended online fine-tuning setting, chosen from the measured ablation
 # (benchmarks/ablation.py, README). The README's `Recommended:` line must match (tested).
-RECOMMENDED = ["--symmetric", "--layer-norm", "--actor-objective", "sac_bc"]
+RECOMMENDED = ["--utd", "4", "--actor-objective", "sac_bc"]
 
 
 def opt(default: Any, help: str, **kw) -> Any:
