@@ -802,9 +802,9 @@ def format_summary(m: dict) -> str:
 
     def row(name, arm):
         if m[f"{arm}_successes"] is None:
-            return f"  {name:<22}(not run)"
+            return f"  {name:<24}(not run)"
         return (
-            f"  {name:<22}{succ(m[f'{arm}_successes']):<28}"
+            f"  {name:<24}{succ(m[f'{arm}_successes']):<28}"
             f"{m[f'{arm}_best_dist']:>10.4f}{m[f'{arm}_final_dist']:>12.4f}"
         )
 
@@ -836,8 +836,8 @@ def format_summary(m: dict) -> str:
         f"(validation seeds)",
         "",
         f"ablation (success at {m['success_radius']:.2f} m on {n} test seeds, Wilson 95% CI)",
-        f"  {'arm':<22}{'success':<28}{'best dist':>10}{'final dist':>12}",
-        f"  {'prior alone (0 online)':<22}{succ(m['prior_successes']):<28}"
+        f"  {'arm':<24}{'success':<28}{'best dist':>10}{'final dist':>12}",
+        f"  {'prior alone (0 online)':<24}{succ(m['prior_successes']):<28}"
         f"{m['prior_eval_dist']:>10.4f}{m['prior_test_dist']:>12.4f}",
         row("scratch", "scratch"),
         row("HIL-SERL", "hil"),
