@@ -15,17 +15,17 @@ import sys
 import torch
 
 from hilserl.config import RunConfig, seed_sets
-from hilserl.env import ACT_DIM, OBS_DIM, OBS_SCALE
 from hilserl.evaluate import Evaluator
 from hilserl.experiment import collect_corrections, torch_gen
 from hilserl.nets import Actor
 from hilserl.policies import TorchPolicy
 from hilserl.sac import bc_loss
+from hilserl.tasks.pusher_reach import OBS_SCALE, SPEC
 
 
 def clone(corr: dict, seed: int, steps: int, scale) -> Actor:
     gen = torch_gen(seed, "bc")
-    actor = Actor(OBS_DIM, ACT_DIM, gen=gen, obs_scale=scale)
+    actor = Actor(corr["obs"].shape[1], corr["action"].shape[1], gen=gen, obs_scale=scale)
     opt = torch.optim.Adam(actor.parameters(), lr=3e-4)
     obs, act = corr["obs"], corr["action"]
     for _ in range(steps):
@@ -46,10 +46,10 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     print(f"{'seed':>4}  {'scale':>5}  {'validation (m)':>14}  {'test (m)':>8}")
     for seed in args.seeds:
-        cfg = RunConfig(seed=seed)
+        cfg = RunConfig(seed=seed).resolved(SPEC)
         seeds = seed_sets(cfg)
-        corr = collect_corrections(cfg.env_id, seeds["corrections"])
-        val, test = Evaluator(cfg.env_id, seeds["validation"]), Evaluator(cfg.env_id, seeds["test"])
+        corr = collect_corrections(SPEC, seeds["corrections"])
+        val, test = Evaluator(SPEC, seeds["validation"]), Evaluator(SPEC, seeds["test"])
         for name, scale in (("none", None), ("fixed", OBS_SCALE)):
             pol = TorchPolicy(clone(corr, seed, args.steps, scale))
             print(

@@ -23,17 +23,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import torch
 
-import hilserl
 from hilserl.awac import AWACConfig, train_prior
 from hilserl.config import RunConfig, seed_sets
-from hilserl.env import PusherReachEnv
 from hilserl.evaluate import Evaluator
 from hilserl.experiment import (
-    Hooks,
+    Dims,
     collect_corrections,
     make_nets,
     make_replay,
@@ -41,9 +38,13 @@ from hilserl.experiment import (
     torch_gen,
     train_arm,
 )
+from hilserl.experiment.hooks import Hooks
 from hilserl.policies import TorchPolicy
 from hilserl.sac import SAC
 from hilserl.system import tune_malloc
+from hilserl.tasks.pusher_reach import SPEC, PusherReachEnv
+
+DIMS = Dims.of(SPEC)
 
 
 def env_steps_per_s(make, n: int = 5000) -> float:
@@ -68,11 +69,11 @@ def ours_train_steps_per_s(steps: int, threads: int) -> float:
         eval_interval=warm + steps,
         learning_starts=warm,
         quiet=True,
-    )
-    actor, critic = make_nets(cfg, "bench")
+    ).resolved(SPEC)
+    actor, critic = make_nets(cfg, DIMS, "bench")
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench"))
-    replay = make_replay(cfg, "bench", None, cfg.scratch_steps)
-    ev = Evaluator(cfg.env_id, [seed_sets(cfg)["validation"].start])
+    replay = make_replay(cfg, DIMS, "bench", None, cfg.scratch_steps)
+    ev = Evaluator(SPEC, [seed_sets(cfg)["validation"].start])
     stamps = {}
 
     class Clock(Hooks):
@@ -90,7 +91,8 @@ def ours_train_steps_per_s(steps: int, threads: int) -> float:
             return orig(*a, **k)
 
         sac.update = timed_update
-        train_arm("scratch", cfg, sac, replay, ev, cfg.scratch_steps, warm, Path(d) / "s.pt", hooks)
+        path = Path(d) / "s.pt"
+        train_arm("scratch", cfg, SPEC, sac, replay, ev, cfg.scratch_steps, warm, path, hooks)
     return steps / (stamps[cfg.scratch_steps] - first["t"])
 
 
@@ -100,7 +102,7 @@ def sb3_train_steps_per_s(steps: int, threads: int) -> float | None:
     except ImportError:
         return None
     torch.set_num_threads(threads)
-    env = gym.make(hilserl.ENV_ID)
+    env = SPEC.make_env()
     model = SB3SAC(
         "MlpPolicy",
         env,
@@ -121,10 +123,10 @@ def sb3_train_steps_per_s(steps: int, threads: int) -> float | None:
 
 def awac_updates_per_s(steps: int, threads: int) -> float:
     torch.set_num_threads(threads)
-    cfg = RunConfig(seed=0, corr_episodes=60)
-    corr = collect_corrections(cfg.env_id, seed_sets(cfg)["corrections"])
-    actor, critic = make_nets(cfg, "bench")
-    replay = make_replay(cfg, "bench", corr, 0)
+    cfg = RunConfig(seed=0, corr_episodes=60).resolved(SPEC)
+    corr = collect_corrections(SPEC, seed_sets(cfg)["corrections"])
+    actor, critic = make_nets(cfg, DIMS, "bench")
+    replay = make_replay(cfg, DIMS, "bench", corr, 0)
     train_prior(replay, actor, critic, AWACConfig(steps=50), torch_gen(0, "a"))  # warm-up
     t = time.perf_counter()
     train_prior(replay, actor, critic, AWACConfig(steps=steps), torch_gen(0, "a"))
@@ -133,9 +135,9 @@ def awac_updates_per_s(steps: int, threads: int) -> float:
 
 def eval_rollouts_per_s(threads: int, n: int = 30) -> float:
     torch.set_num_threads(threads)
-    cfg = RunConfig()
-    actor, _ = make_nets(cfg, "bench")
-    ev = Evaluator(cfg.env_id, seed_sets(cfg)["validation"][:n])
+    cfg = RunConfig().resolved(SPEC)
+    actor, _ = make_nets(cfg, DIMS, "bench")
+    ev = Evaluator(SPEC, seed_sets(cfg)["validation"][:n])
     ev(TorchPolicy(actor))
     t = time.perf_counter()
     reps = 5
@@ -160,7 +162,7 @@ def main(argv=None) -> int:
     )
 
     raw = env_steps_per_s(PusherReachEnv)
-    made = env_steps_per_s(lambda: gym.make(hilserl.ENV_ID))
+    made = env_steps_per_s(SPEC.make_env)
     out["env"] = {"raw": raw, "gym_make": made}
     print(f"\nenv steps/s: raw {raw:,.0f}, through gymnasium.make {made:,.0f}")
 

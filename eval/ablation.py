@@ -10,20 +10,27 @@ alone is Newcombe's hybrid score interval on the pooled counts.
 
 from __future__ import annotations
 
-import json
 import statistics
 from pathlib import Path
 
+from eval.runs import check_comparable, load_run
 from eval.stats import excludes_zero, newcombe_diff_interval, wilson_interval
+
+ABLATION_KEYS = ("hil_online_successes", "hil_online_best_dist", "hil_online_max_dist")
 
 
 def load_variant(folder: Path) -> list[dict]:
     runs = []
     for m in sorted(Path(folder).glob("**/metrics.json")):
         if "report" not in m.parts:
-            runs.append(json.loads(m.read_text()))
+            run = load_run(m.parent)
+            missing = [k for k in ABLATION_KEYS if k not in run]
+            if missing:
+                raise ValueError(f"{m} lacks {', '.join(missing)} (not an ablation run?)")
+            runs.append(run)
     if not runs:
         raise FileNotFoundError(f"no finished runs under {folder}")
+    check_comparable(runs)
     return sorted(runs, key=lambda r: r["seed"])
 
 

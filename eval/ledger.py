@@ -1,7 +1,6 @@
-"""Ledgers over training seeds, computed from saved run directories only (never training).
+"""Ledgers over training seeds, computed from saved runs only (never training, never writing).
 
-A run directory, written by ``hilserl run --out DIR``, holds ``config.json`` and, once the run has
-finished, ``metrics.json``. Every interval here is recomputed from the saved success counts with
+Every interval here is recomputed from the saved success counts with
 ``eval.stats``; the intervals a run wrote itself are never read back.
 """
 
@@ -10,87 +9,10 @@ from __future__ import annotations
 import csv
 import io
 import json
-import os
 import statistics
-import tempfile
-from collections.abc import Callable, Iterable
-from pathlib import Path
 
+from eval.runs import ARM_NAMES, ARMS, check_comparable, group_runs
 from eval.stats import excludes_zero, newcombe_diff_interval, wilson_interval
-
-ARMS = ("prior", "scratch", "hil")
-ARM_NAMES = {"prior": "prior alone", "scratch": "scratch", "hil": "HIL-SERL"}
-# the keys of metrics.json this module reads; extra keys (label, swept, ...) pass through
-REQUIRED_KEYS = (
-    "seed", "env_id", "threshold", "success_radius", "n_pooled", "random_eval_dist",
-    "prior_eval_dist", "prior_successes", "curves", "hil_steps", "scratch_steps",
-    *(f"{arm}_{key}" for arm in ("hil", "scratch") for key in ("steps_to_threshold", "best_dist",
-      "best_step", "successes", "final_dist", "final_successes")),
-)  # fmt: skip
-
-
-# ----------------------------------------------------------------------------- loading
-
-
-def load_run(path: str | os.PathLike) -> dict:
-    """The metrics of one finished run, plus ``run_dir``; raises if the run is not finished."""
-    path = Path(path)
-    metrics_path = path / "metrics.json"
-    if not metrics_path.is_file():
-        raise FileNotFoundError(f"not a run directory: {path} (no metrics.json; unfinished?)")
-    try:
-        metrics = json.loads(metrics_path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(
-            f"not a run directory: {path} (metrics.json is malformed: {err})"
-        ) from None
-    if not isinstance(metrics, dict):
-        raise ValueError(f"not a run directory: {path} (metrics.json is not a JSON object)")
-    missing = [key for key in REQUIRED_KEYS if key not in metrics]
-    if missing:
-        raise ValueError(f"not a run directory: {path} (metrics.json lacks {', '.join(missing)})")
-    return {**metrics, "run_dir": str(path)}
-
-
-def _is_run_dir(path: Path) -> bool:
-    return (path / "metrics.json").is_file() or (path / "config.json").is_file()
-
-
-def find_runs(paths: Iterable[str | os.PathLike], include_unfinished: bool = False) -> list[Path]:
-    """Run directories among ``paths``: each is a run dir or a folder holding run dirs up to two
-    levels down (e.g. ``runs/sweep/seed0``). Only those with a metrics.json unless
-    ``include_unfinished`` (then also those with just config.json: still running, or crashed)."""
-    found: set[Path] = set()
-    for root in map(Path, [paths] if isinstance(paths, str | os.PathLike) else paths):
-        if not root.is_dir():
-            raise FileNotFoundError(f"no such directory: {root}")
-        level = [root]
-        for _ in range(3):  # the path itself, its children, its grandchildren
-            found.update(d for d in level if _is_run_dir(d))
-            level = sorted(
-                c for d in level if not _is_run_dir(d) for c in d.iterdir() if c.is_dir()
-            )
-    return sorted(d for d in found if include_unfinished or (d / "metrics.json").is_file())
-
-
-def group_runs(runs: list[dict]) -> list[tuple[dict | None, list[dict]]]:
-    """Runs grouped by their ``swept`` entry (None when not a sweep), each group sorted by seed."""
-    groups: dict[str, tuple[dict | None, list[dict]]] = {}
-    for run in runs:
-        swept = run.get("swept")
-        groups.setdefault(json.dumps(swept, sort_keys=True), (swept, []))[1].append(run)
-
-    def order(item):
-        swept = item[0] or {}
-        value = swept.get("value")
-        numeric = isinstance(value, int | float) and not isinstance(value, bool)
-        return str(swept.get("flag", "")), (0, value) if numeric else (1, str(value))
-
-    return [
-        (swept, sorted(rs, key=lambda r: r["seed"]))
-        for swept, rs in sorted(groups.values(), key=order)
-    ]
-
 
 # ----------------------------------------------------------------------------- the ledger
 
@@ -174,10 +96,8 @@ def build_ledger(runs: list[dict]) -> dict:
         seeds = [r["seed"] for r in group]
         if len(set(seeds)) != len(seeds):
             raise ValueError(f"a seed appears twice: {[r.get('run_dir') for r in group]}")
-        settings = {(r["env_id"], r["threshold"], r["success_radius"]) for r in group}
-        if len(settings) != 1:
-            raise ValueError(f"runs disagree on env_id/threshold/success_radius: {settings}")
-        env_id, threshold, radius = settings.pop()
+        check_comparable(group)
+        env_id, threshold, radius = (group[0][k] for k in ("env_id", "threshold", "success_radius"))
         labels = {r.get("label") for r in group}
         rows = [_arm_row(r, arm) for r in group for arm in ARMS]
         diffs = [_diff_row(r) for r in group]
@@ -293,50 +213,3 @@ def to_csv(ledger: dict) -> str:
 
 def to_json(ledger: dict) -> str:
     return json.dumps(ledger, indent=2) + "\n"
-
-
-# ----------------------------------------------------------------------------- files
-
-
-def atomic_write(path: str | os.PathLike, write: Callable[[Path], object]) -> Path:
-    """Call ``write(tmp)`` on a temp file beside ``path``, then rename it over ``path``, so a
-    reader never sees half a file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.chmod(tmp, 0o644)  # mkstemp's 0600 would make the report private
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def _write_text(path: Path, text: str) -> Path:
-    return atomic_write(path, lambda p: p.write_text(text, encoding="utf-8"))
-
-
-def write_report(
-    run_dirs: Iterable[str | os.PathLike], out_dir: str | os.PathLike
-) -> dict[str, Path]:
-    """Ledger as ledger.{txt,md,csv,json} plus curves.png in ``out_dir``. Runs without a
-    metrics.json yet are listed as not counted; a malformed metrics.json is an error."""
-    from eval.plots import plot_multi_seed  # matplotlib only when a figure is drawn
-
-    runs, unfinished = [], []
-    for path in find_runs(run_dirs, include_unfinished=True):
-        try:
-            runs.append(load_run(path))
-        except FileNotFoundError as err:
-            unfinished.append(str(err))
-    if not runs:
-        raise ValueError("no finished runs found" + "".join(f"\n  {u}" for u in unfinished))
-    ledger = {**build_ledger(runs), "unfinished": unfinished}
-    out_dir = Path(out_dir)
-    renderers = {"txt": to_terminal, "md": to_markdown, "csv": to_csv, "json": to_json}
-    paths = {ext: _write_text(out_dir / f"ledger.{ext}", r(ledger)) for ext, r in renderers.items()}
-    paths["png"] = plot_multi_seed(runs, out_dir / "curves.png")
-    return paths

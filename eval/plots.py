@@ -1,7 +1,10 @@
-"""Curve figures from saved metrics: eval mean final distance vs online samples, both arms."""
+"""Curve figures from saved metrics: eval mean final metric vs online samples, both arms.
+
+Each function returns a matplotlib ``Figure``; writing it is the caller's (``hilserl.report``)."""
 
 from __future__ import annotations
 
+import io
 import os
 from pathlib import Path
 
@@ -23,7 +26,7 @@ matplotlib.use("Agg")  # headless: no display, no GUI toolkit
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from eval.ledger import ARM_NAMES, atomic_write, group_runs  # noqa: E402
+from eval.runs import ARM_NAMES, group_runs  # noqa: E402
 
 COLORS = {"hil": "tab:blue", "scratch": "tab:orange", "prior": "tab:green"}
 
@@ -38,14 +41,17 @@ def _reference_lines(ax, threshold: float, random_dist: float) -> None:
     ax.grid(alpha=0.3)
 
 
-def _save(fig, out_png: str | os.PathLike) -> Path:
+def png_bytes(fig) -> bytes:
+    """The figure as PNG bytes; the figure is closed."""
+    buf = io.BytesIO()
     try:
-        return atomic_write(out_png, lambda p: fig.savefig(p, format="png", dpi=120))
+        fig.savefig(buf, format="png", dpi=120)
     finally:
         plt.close(fig)
+    return buf.getvalue()
 
 
-def plot_run_curve(metrics: dict, out_png: str | os.PathLike) -> Path:
+def run_curve(metrics: dict):
     """One run: each arm's eval curve, the prior as a dot at step 0, threshold and random lines."""
     curves = {arm: metrics["curves"][arm] for arm in ("hil", "scratch") if arm in metrics["curves"]}
     iv = curves.get("hil", {}).get("interventions")
@@ -79,7 +85,7 @@ def plot_run_curve(metrics: dict, out_png: str | os.PathLike) -> Path:
         ax_iv.set_xlabel("online environment samples")
         ax_iv.set_ylim(0, max(0.05, float(rate.max()) * 1.2))
         ax_iv.grid(alpha=0.3)
-    return _save(fig, out_png)
+    return fig
 
 
 def _mean_curve(curves: list[dict]) -> tuple[np.ndarray, np.ndarray]:
@@ -95,7 +101,7 @@ def _mean_curve(curves: list[dict]) -> tuple[np.ndarray, np.ndarray]:
     return grid, np.mean([np.interp(grid, s, d) for s, d in curves], axis=0)
 
 
-def plot_multi_seed(runs: list[dict], out_png: str | os.PathLike) -> Path:
+def multi_seed_curves(runs: list[dict]):
     """Per-seed curves (thin) and their mean (thick) for each arm; one panel per swept value."""
     groups = group_runs(runs)
     fig, axes = plt.subplots(
@@ -128,4 +134,4 @@ def plot_multi_seed(runs: list[dict], out_png: str | os.PathLike) -> Path:
         where = f"--{swept['flag']} {swept['value']}, " if swept else ""
         ax.set_title(f"{group[0]['env_id']}, {where}seeds {[r['seed'] for r in group]}")
         ax.legend(fontsize="small")
-    return _save(fig, out_png)
+    return fig

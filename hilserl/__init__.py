@@ -1,6 +1,7 @@
 """hilserl: a MuJoCo benchmark suite for HIL-SERL-style RL post-training.
 
-Importing the package registers the gymnasium env ``hilserl/PusherReach-v0``.
+Importing the package registers the suite's gymnasium envs (``hilserl/PusherReach-v0``,
+``hilserl/PusherPush-v0``, ...; ``hilserl tasks`` lists them).
 """
 
 import os
@@ -11,13 +12,42 @@ import sys
 if sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
 
-import gymnasium as gym  # noqa: E402
 
-from hilserl.env import ENV_ID, PusherReachEnv  # noqa: E402
+def _gl_problem() -> str | None:
+    """Why MUJOCO_GL cannot render here, in one line, or None. ``import mujoco`` loads the GL
+    back end at once, so a bad one would break every command, rendering or not."""
+    import ctypes.util
 
-__version__ = "0.1.0"
-__all__ = ["ENV_ID", "PusherReachEnv", "__version__"]
+    gl = os.environ.get("MUJOCO_GL", "").strip().lower()
+    linux = sys.platform.startswith("linux")
+    if gl in ("", "disable", "disabled", "off", "false", "0") or not linux:
+        return None
+    libs = {"egl": ("EGL", "libegl1"), "osmesa": ("OSMesa", "libosmesa6")}
+    if gl in libs:
+        lib, package = libs[gl]
+        if ctypes.util.find_library(lib) is None:
+            return f"MUJOCO_GL={gl} but lib{lib} is not installed (apt-get install {package})"
+        return None
+    if gl in ("glfw", "glx", "enable", "enabled", "on", "true", "1"):
+        if not os.environ.get("DISPLAY"):
+            return f"MUJOCO_GL={gl} needs a display; use MUJOCO_GL=egl to render headless"
+        return None
+    return f"MUJOCO_GL={gl} is not a MuJoCo GL back end (egl, osmesa, glfw, glx)"
 
-if ENV_ID not in gym.registry:
-    # the env truncates its own fixed-length episodes, so no TimeLimit wrapper is added
-    gym.register(id=ENV_ID, entry_point="hilserl.env:PusherReachEnv")
+
+GL_PROBLEM = _gl_problem()
+if GL_PROBLEM is not None:  # every other command still works; rendering says why it cannot
+    os.environ["MUJOCO_GL"] = "disable"
+
+
+def require_gl() -> None:
+    """Raise a one-line error where a command is about to render and cannot."""
+    if GL_PROBLEM is not None:
+        raise OSError(f"cannot render: {GL_PROBLEM}")
+
+
+from hilserl import tasks  # noqa: E402  (collects and registers the suite)
+from hilserl.tasks import Budgets, TaskSpec  # noqa: E402
+
+__version__ = "0.2.0"
+__all__ = ["GL_PROBLEM", "Budgets", "TaskSpec", "__version__", "require_gl", "tasks"]

@@ -8,20 +8,26 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
+import os
 import sys
 import types
 import typing
-from pathlib import Path
 
 import hilserl  # noqa: F401  (registers the env, sets MUJOCO_GL on headless Linux)
+from hilserl.commands import (  # noqa: F401  (_config: tests and benchmarks build configs)
+    CliError,
+    _config,
+    cmd_baseline,
+    cmd_export,
+    cmd_render,
+    cmd_report,
+    cmd_run,
+    cmd_sweep,
+    cmd_tasks,
+)
 from hilserl.config import BaselineConfig, RunConfig
 
 EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
-
-
-class CliError(Exception):
-    """A user-facing failure: printed as one line, exit status 2."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -57,6 +63,7 @@ def add_dataclass_args(
             kind = next(a for a in typing.get_args(kind) if a is not type(None))
         default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
         help_ = f.metadata.get("help", "")
+        flags = (flag, *f.metadata.get("aliases", ()))
         if kind is bool:
             p.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_)
         elif kind is list:
@@ -69,139 +76,15 @@ def add_dataclass_args(
             )
         else:
             conv = _finite_float if kind is float else kind
+            shown = "" if default is None else f" (default: {default})"
             p.add_argument(
-                flag,
+                *flags,
+                dest=f.name,
                 type=conv,
                 default=default,
-                nargs="+" if multi else None,
-                help=f"{help_} (default: {default})",
+                nargs="+" if multi and f.metadata.get("sweep", True) else None,
+                help=f"{help_}{shown}",
             )
-
-
-def _config(cls, ns: argparse.Namespace):
-    return cls(
-        **{f.name: getattr(ns, f.name) for f in dataclasses.fields(cls) if hasattr(ns, f.name)}
-    )
-
-
-# ---- commands ----------------------------------------------------------------------------------
-def cmd_run(ns: argparse.Namespace) -> int:
-    from hilserl.experiment import format_summary, run
-
-    cfg = _config(RunConfig, ns)
-    m = run(cfg)
-    print()
-    print(format_summary(m))
-    print(f"\nwrote {cfg.resolved().out}/ (metrics.json, config.json, *_actor.pt, curve.png)")
-    return 0
-
-
-def cmd_baseline(ns: argparse.Namespace) -> int:
-    from hilserl.baseline import baseline
-
-    cfg = _config(BaselineConfig, ns)
-    res = baseline(cfg)
-    if cfg.json:
-        print(json.dumps(res, sort_keys=True))
-    else:
-        print(f"{cfg.policy} policy over {res['episodes']} episodes (seeds {res['seed_start']}..):")
-
-        def m(d):  # the expert ends within micrometres: keep its figure readable
-            return f"{d:.2e} m" if d < 1e-3 else f"{d:.4f} m"
-
-        print(
-            f"  mean final distance {m(res['mean_final_distance'])} "
-            f"(std {m(res['std_final_distance'])}, max {m(res['max_final_distance'])})"
-        )
-        print(f"  mean return         {res['mean_return']:.3f}")
-        print(f"  success rate        {res['success_rate']:.3f} at {cfg.success_radius} m")
-    return 0
-
-
-def cmd_report(ns: argparse.Namespace) -> int:
-    from eval.ledger import find_runs, write_report
-
-    dirs = [Path(d) for d in ns.dirs]
-    missing = [str(d) for d in dirs if not d.is_dir()]
-    if missing:
-        raise CliError(f"not a directory: {', '.join(missing)}")
-    if ns.ablation:
-        from eval import ablation
-        from hilserl.io import atomic_write_text
-
-        rows = ablation.build(dirs)
-        print(ablation.to_text(rows), end="")
-        if ns.out:
-            atomic_write_text(Path(ns.out) / "ablation.md", ablation.to_text(rows, markdown=True))
-            atomic_write_text(Path(ns.out) / "ablation.txt", ablation.to_text(rows))
-            print(f"\nwrote {ns.out}/ablation.md, ablation.txt")
-        return 0
-    if not find_runs(dirs):
-        raise CliError(f"no finished runs (metrics.json) under {' '.join(ns.dirs)}")
-    out = Path(ns.out) if ns.out else dirs[0] / "report"
-    paths = write_report(dirs, out)
-    print(paths["txt"].read_text(), end="")
-    print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
-    return 0
-
-
-def cmd_sweep(ns: argparse.Namespace) -> int:
-    from hilserl.sweep import sweep
-
-    swept, values = "", None
-    for f in dataclasses.fields(RunConfig):
-        v = getattr(ns, f.name, None)
-        if isinstance(v, list) and f.name != "hidden":
-            if len(v) > 1:
-                if swept:
-                    raise CliError(f"sweep one flag at a time (got --{swept} and --{f.name})")
-                swept, values = f.name.replace("_", "-"), v
-            setattr(ns, f.name, v[0])
-    if not ns.out:
-        raise CliError("--out DIR is required for a sweep")
-    base = _config(RunConfig, ns)
-    sweep(
-        base,
-        seeds=ns.seeds,
-        out=Path(ns.out),
-        workers=ns.workers,
-        backend=ns.backend,
-        ray_address=ns.ray_address,
-        swept_flag=swept,
-        swept_values=values,
-    )
-    return 0
-
-
-def cmd_render(ns: argparse.Namespace) -> int:
-    from hilserl.io import RunFileError
-    from hilserl.policies import load_policy
-    from hilserl.render import render_rollouts
-
-    names = [n.strip() for n in ns.policy.split(",") if n.strip()]
-    if not names:
-        raise CliError("--policy needs at least one name")
-    out = Path(ns.out)
-    if out.suffix.lower() != ".mp4":
-        raise CliError(f"--out must end in .mp4, got {out}")
-    if out.exists() and not ns.force:
-        raise CliError(f"{out} exists; pass --force to overwrite it")
-    if ns.episodes < 1:
-        raise CliError("--episodes must be >= 1")
-    try:
-        policies = {n: load_policy(n, ns.run, seed=ns.seed) for n in names}
-    except RunFileError as e:
-        raise CliError(str(e)) from None
-    seeds = [ns.seed + i for i in range(ns.episodes)]
-    info = render_rollouts(policies, seeds, out, width=ns.size, height=ns.size)
-    print(
-        f"wrote {out}: {info['frames']} frames, {info['seconds']:.1f} s of video, "
-        f"{info['bytes'] / 1e6:.2f} MB, rendered at {info['render_fps']:.0f} frames/s"
-    )
-    for name, per_seed in info["final_distance"].items():
-        dists = ", ".join(f"{d:.3f}" for d in per_seed.values())
-        print(f"  {name:>8}: final distance {dists} m")
-    return 0
 
 
 # ---- parser ------------------------------------------------------------------------------------
@@ -261,6 +144,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     v = sub.add_parser("render", help="offscreen rollouts to an H.264 MP4")
     v.add_argument("--run", default=None, help="finished run directory (for prior, hil, scratch)")
+    v.add_argument("--env", default="", help="task (default: the run's, else pusher_reach)")
     v.add_argument(
         "--policy",
         default="hil",
@@ -274,6 +158,27 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--out", default="rollouts.mp4", help="output .mp4 file")
     v.add_argument("--force", action="store_true", help="overwrite --out")
     v.set_defaults(fn=cmd_render)
+
+    e = sub.add_parser(
+        "export-corrections",
+        help="a run's corrections as a Minari dataset (pip install 'hilserl[minari]')",
+    )
+    e.add_argument("--run", required=True, help="run directory holding corrections.pt")
+    e.add_argument(
+        "--dataset-id", required=True, help="Minari id, e.g. hilserl/pusher_push-expert-v0"
+    )
+    e.add_argument("--root", default="", help="datasets folder (default RUN/minari)")
+    e.set_defaults(fn=cmd_export)
+
+    t = sub.add_parser("tasks", help="the suite: each task's threshold, radius, horizon, figures")
+    t.add_argument(
+        "--measure",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also roll out random and expert on N fresh seeds of each task and print them",
+    )
+    t.set_defaults(fn=cmd_tasks)
     return p
 
 
@@ -281,6 +186,9 @@ def main(argv: list[str] | None = None) -> int:
     from hilserl.experiment import Interrupted, NumericalFault
     from hilserl.sweep import SweepFailed
 
+    # `--env mymodule:SPEC` finds modules beside the user, as `python -m` would
+    if os.getcwd() not in sys.path and "" not in sys.path:
+        sys.path.insert(0, os.getcwd())
     parser = build_parser()
     ns = parser.parse_args(argv)
     prog = f"hilserl {ns.cmd}"
@@ -292,6 +200,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # `| head` closed stdout: the results are written, stop printing
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except NumericalFault as e:
         print(f"{prog}: error: {e}; the last good checkpoint is kept", file=sys.stderr)
         return 1

@@ -9,15 +9,17 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import gymnasium as gym
 import numpy as np
+
+from hilserl.tasks import TaskSpec, get
 
 
 @dataclass
 class EvalResult:
-    final_dist: np.ndarray  # (N,) fingertip-to-target distance at each episode's last step
+    final_dist: np.ndarray  # (N,) the task's metric at each episode's last step
     returns: np.ndarray  # (N,)
     success_radius: float
+    success: np.ndarray | None = None  # (N,) bool, the task's success; None: metric < radius
 
     @property
     def mean_dist(self) -> float:
@@ -25,6 +27,8 @@ class EvalResult:
 
     @property
     def successes(self) -> int:
+        if self.success is not None:
+            return int(self.success.sum())
         return int((self.final_dist < self.success_radius).sum())
 
     @property
@@ -39,14 +43,16 @@ class EvalResult:
 class Evaluator:
     """Deterministic rollouts of a policy on the seeds given, pooled."""
 
-    def __init__(self, env_id: str, seeds, success_radius: float = 0.05, **env_kwargs):
+    def __init__(
+        self, task: TaskSpec | str, seeds, success_radius: float | None = None, **env_kwargs
+    ):
+        self.spec = get(task)
         self.seeds = [int(s) for s in seeds]
         if not self.seeds:
             raise ValueError("the evaluator needs at least one seed")
-        self.success_radius = float(success_radius)
-        self.envs = [
-            gym.make(env_id, success_radius=success_radius, **env_kwargs) for _ in self.seeds
-        ]
+        radius = self.spec.success_radius if success_radius is None else success_radius
+        self.success_radius = float(radius)
+        self.envs = [self.spec.make_env(self.success_radius, **env_kwargs) for _ in self.seeds]
 
     def __call__(self, policy, deterministic: bool = True, on_step=None) -> EvalResult:
         obs = np.stack([e.reset(seed=s)[0] for e, s in zip(self.envs, self.seeds, strict=True)])
@@ -54,6 +60,7 @@ class Evaluator:
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)
         final = np.full(n, np.nan)
+        success = np.zeros(n, dtype=bool)
         while not done.all():
             actions = np.asarray(policy.act(obs, deterministic=deterministic), dtype=np.float32)
             if not np.isfinite(actions).all():
@@ -66,10 +73,11 @@ class Evaluator:
                 returns[i] += r
                 if term or trunc:
                     done[i] = True
-                    final[i] = info["distance"]
+                    final[i] = self.spec.read_metric(info)
+                    success[i] = self.spec.read_success(info, self.success_radius)
             if on_step is not None:
                 on_step(self.envs)
-        return EvalResult(final, returns, self.success_radius)
+        return EvalResult(final, returns, self.success_radius, success)
 
     def close(self) -> None:
         for e in self.envs:

@@ -1,17 +1,19 @@
-"""Files: atomic writes (temp file in the same folder + ``os.replace``) and checkpoints that are
-loaded with ``torch.load(weights_only=True)`` and validated before use. Nothing here unpickles
-arbitrary objects."""
+"""Files: the project's one atomic writer (a temp file in the same folder, fsynced, given the
+usual permissions, then ``os.replace``d over the target, so a reader never sees half a file), and
+checkpoints that are loaded with ``torch.load(weights_only=True)`` and validated before use.
+Nothing here unpickles arbitrary objects. torch is imported only by the checkpoint functions, so
+``eval/`` and the report can write through this module without it."""
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
 import tempfile
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
-
-import torch
 
 ACTOR_FORMAT = "hilserl-actor-v1"
 _UMASK = os.umask(0)
@@ -22,21 +24,29 @@ class RunFileError(ValueError):
     """A run directory or a file in it is missing, foreign or corrupted."""
 
 
-def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+    """A hidden temp path beside ``path`` for a writer that wants a file name (ffmpeg,
+    ``savefig``); on success it is fsynced and renamed over ``path``, on any error removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
+    os.close(fd)
+    tmp = Path(name)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
+        yield tmp
+        with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
@@ -50,6 +60,8 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
 
 
 def atomic_torch_save(path: str | os.PathLike, obj: Any) -> Path:
+    import torch
+
     buf = io.BytesIO()
     torch.save(obj, buf)
     return atomic_write_bytes(path, buf.getvalue())
@@ -57,6 +69,8 @@ def atomic_torch_save(path: str | os.PathLike, obj: Any) -> Path:
 
 def safe_torch_load(path: str | os.PathLike) -> Any:
     """``torch.load`` restricted to tensors and plain containers; clear error on any bad file."""
+    import torch
+
     path = Path(path)
     if not path.is_file():
         raise RunFileError(f"file not found: {path}")

@@ -1,5 +1,5 @@
 """Policies behind one call shape, ``act(obs, deterministic=True) -> action`` on a single
-observation (10,) or a batch (N, 10), so evaluation, rendering and the CLI treat the expert, a
+observation (D,) or a batch (N, D), so evaluation, rendering and the CLI treat the expert, a
 random policy and learned actors alike. Also the actor checkpoint format and its validated
 loader."""
 
@@ -10,22 +10,21 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hilserl.env import ACT_DIM, ENV_ID, OBS_DIM
 from hilserl.io import ACTOR_FORMAT, RunFileError, read_json, safe_torch_load
 from hilserl.nets import Actor
-from scripted_expert import ScriptedExpert
 
 POLICY_NAMES = ("expert", "prior", "hil", "scratch", "random")
 
 
 class RandomPolicy:
-    """Uniform over the action box, from its own numpy Generator."""
+    """Uniform over the action box [-1, 1]^act_dim, from its own numpy Generator."""
 
-    def __init__(self, seed: int = 0):
+    def __init__(self, act_dim: int, seed: int = 0):
+        self.act_dim = int(act_dim)
         self.rng = np.random.default_rng(seed)
 
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
-        shape = np.shape(obs)[:-1] + (ACT_DIM,)
+        shape = np.shape(obs)[:-1] + (self.act_dim,)
         return self.rng.uniform(-1.0, 1.0, shape).astype(np.float32)
 
 
@@ -57,17 +56,20 @@ def actor_checkpoint(actor: Actor, cfg, extra: dict | None = None) -> dict:
     }
 
 
-def load_actor(path: str | Path, expect_env_id: str | None = None) -> Actor:
+def load_actor(
+    path: str | Path, expect_env_id: str | None = None, expect_dims: tuple | None = None
+) -> Actor:
     """Rebuild an actor from ``actor_checkpoint`` output, refusing foreign or mismatched files."""
     ck = safe_torch_load(path)
     if not isinstance(ck, dict) or ck.get("format") != ACTOR_FORMAT:
         raise RunFileError(f"{path} is not a hilserl actor checkpoint")
     if expect_env_id is not None and ck.get("env_id") != expect_env_id:
         raise RunFileError(f"{path} was trained on {ck.get('env_id')!r}, not {expect_env_id!r}")
-    if (ck.get("obs_dim"), ck.get("act_dim")) != (OBS_DIM, ACT_DIM):
-        raise RunFileError(f"{path} has obs/act dims {ck.get('obs_dim')}/{ck.get('act_dim')}")
+    dims = ck.get("obs_dim"), ck.get("act_dim")
+    if expect_dims is not None and dims != tuple(expect_dims):
+        raise RunFileError(f"{path} has obs/act dims {dims[0]}/{dims[1]}, the task {expect_dims}")
     try:
-        actor = Actor(OBS_DIM, ACT_DIM, tuple(ck["hidden"]), ck["activation"])
+        actor = Actor(int(dims[0]), int(dims[1]), tuple(ck["hidden"]), ck["activation"])
         actor.load_state_dict(ck["state_dict"])
     except (KeyError, TypeError, ValueError, RuntimeError) as e:
         msg = str(e).splitlines()[0][:160]
@@ -80,15 +82,36 @@ def load_actor(path: str | Path, expect_env_id: str | None = None) -> Actor:
     return actor.eval()
 
 
-def load_policy(name: str, run_dir: str | Path | None = None, seed: int = 0):
-    """A policy by name: ``expert`` and ``random`` need no run; ``prior``, ``hil`` and ``scratch``
-    load ``<run_dir>/<name>_actor.pt`` (validated against the run's config)."""
+def run_task(run_dir: str | Path):
+    """The task a finished run was trained on (from its config.json)."""
+    from hilserl import tasks
+
+    if not Path(run_dir).is_dir():
+        raise RunFileError(f"run directory not found: {run_dir}")
+    cfg_path = Path(run_dir) / "config.json"
+    if not cfg_path.is_file():
+        raise RunFileError(f"not a run directory (no config.json): {run_dir}")
+    return tasks.get(read_json(cfg_path).get("env_id", "hilserl/PusherReach-v0"))
+
+
+def load_policy(name: str, run_dir: str | Path | None = None, seed: int = 0, task=None):
+    """A policy by name: ``expert`` and ``random`` need only the task (``task``, else the run's);
+    ``prior``, ``hil`` and ``scratch`` load ``<run_dir>/<name>_actor.pt`` (validated against the
+    run's config)."""
+    from hilserl import tasks
+
     if name not in POLICY_NAMES:
         raise ValueError(f"unknown policy {name!r}; choose from {', '.join(POLICY_NAMES)}")
-    if name == "expert":
-        return ScriptedExpert()
-    if name == "random":
-        return RandomPolicy(seed)
+    if name in ("expert", "random"):
+        spec = tasks.get(task) if task is not None else None
+        if spec is None:
+            spec = run_task(run_dir) if run_dir is not None else tasks.get("pusher_reach")
+        if name == "expert":
+            return spec.make_expert()
+        env = spec.make_env()
+        act_dim = env.action_space.shape[0]
+        env.close()
+        return RandomPolicy(act_dim, seed)
     if run_dir is None:
         raise ValueError(f"policy {name!r} needs --run DIR (a finished `hilserl run` folder)")
     run_dir = Path(run_dir)
@@ -97,5 +120,5 @@ def load_policy(name: str, run_dir: str | Path | None = None, seed: int = 0):
     cfg_path = run_dir / "config.json"
     if not cfg_path.is_file():
         raise RunFileError(f"not a run directory (no config.json): {run_dir}")
-    env_id = read_json(cfg_path).get("env_id", ENV_ID)
+    env_id = read_json(cfg_path).get("env_id", "hilserl/PusherReach-v0")
     return TorchPolicy(load_actor(run_dir / f"{name}_actor.pt", expect_env_id=env_id))

@@ -11,7 +11,7 @@ Entity paths and timelines:
     final/{arm}/success_rate                      Scalars      static (or online_step if given)
     final/summary                                 TextDocument static, markdown table
     arm/{arm}/links                               LineStrips3D timeline rollout_frame
-    arm/{arm}/target, arm/{arm}/fingertip         Points3D     timeline rollout_frame
+    arm/{arm}/target, fingertip, puck (push)      Points3D     timeline rollout_frame
 
 A rerun stream's time cursor is sticky (every ``set_time`` applies to all later logs on the
 thread), so each method clears it first: a prior loss never carries a stale ``online_step``.
@@ -25,6 +25,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 import rerun as rr
 from rerun.chunk import RrdReader
@@ -40,21 +41,29 @@ _TARGET_RGB = (230, 38, 38)
 _LINK_RADIUS = 0.01  # capsule radius in the MJCF (m)
 _TIP_RADIUS = 0.01
 _TARGET_RADIUS = 0.009
+_PUCK_RGB = (230, 160, 40)
+_PUCK_RADIUS = 0.02
 
 
 def arm_positions(env: Any) -> dict[str, np.ndarray]:
-    """World positions (3,) of the shoulder, elbow, fingertip and target of a pusher_reach env.
+    """World positions (3,) of the shoulder, elbow, fingertip and target (reach's ``target`` or
+    push's ``goal`` body) of an arm task, and of the ``puck`` where there is one.
 
     Reads body and site frames, which are current after ``reset`` and ``step`` (the env refreshes
     the kinematics); ``env`` may be wrapped.
     """
-    data = env.unwrapped.data
-    return {
+    data, model = env.unwrapped.data, env.unwrapped.model
+    pos = {
         "shoulder": data.body("body0").xpos.copy(),
         "elbow": data.body("body1").xpos.copy(),
         "fingertip": data.site("fingertip").xpos.copy(),
-        "target": data.body("target").xpos.copy(),
     }
+    for key, names in (("target", ("target", "goal")), ("puck", ("puck",))):
+        for name in names:
+            if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0:
+                pos[key] = data.body(name).xpos.copy()
+                break
+    return pos
 
 
 class RerunRecorder:
@@ -124,18 +133,24 @@ class RerunRecorder:
             ["arm", arm, "target"],
             rr.Points3D([positions["target"]], radii=_TARGET_RADIUS, colors=_TARGET_RGB),
         )
+        if "puck" in positions:
+            rec.log(
+                ["arm", arm, "puck"],
+                rr.Points3D([positions["puck"]], radii=_PUCK_RADIUS, colors=_PUCK_RGB),
+            )
 
     def log_rollout(self, arm: str, env: Any, policy: Any, seed: int) -> float:
         """Run one deterministic episode of ``policy`` on ``env`` from ``reset(seed=seed)``, log
         every frame (the reset state is frame 0) and return the final distance."""
         obs, info = env.reset(seed=int(seed))
-        frame, dist = 0, float(info["distance"])
+        frame, dist = 0, float(info.get("distance", np.nan))
         self.log_arm(arm, frame, arm_positions(env))
         done = False
         while not done:
             action = np.asarray(policy.act(obs, deterministic=True), dtype=np.float32)
             obs, _, terminated, truncated, info = env.step(action.reshape(env.action_space.shape))
-            frame, dist, done = frame + 1, float(info["distance"]), terminated or truncated
+            frame, done = frame + 1, terminated or truncated
+            dist = float(info.get("distance", np.nan))
             self.log_arm(arm, frame, arm_positions(env))
         return dist
 

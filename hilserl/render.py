@@ -1,14 +1,16 @@
 """Offscreen video of policy rollouts: one H.264 MP4, policies side by side.
 
-Each policy gets its own ``PusherReachEnv``, reset with the same seed as the others (so every panel
-chases the same target), and acts deterministically. Frames come from ``mujoco.Renderer`` on the
+Each policy gets its own env of the task (any suite task, or a MuJoCo-based third-party env),
+reset with the same seed as the others (so every panel faces the same layout), and acts
+deterministically. Frames come from ``mujoco.Renderer`` on the
 fixed ``top`` camera with shadows and reflections switched off (MuJoCo's scene enables both by
 default, and neither shows anything on this flat, shadowless scene). Text is drawn with Pillow's
 bundled default font, so no system fonts are needed.
 
-Per seed the video holds ``episode_steps + 1`` frames (the reset state, then one per control step,
-at ``fps`` = 50 that is real time) and then ``round(hold_s * fps)`` frames of a title card: the last
-frame dimmed, with the seed, the final distance and success or failure per panel.
+Per seed the video holds up to ``max_episode_steps + 1`` frames (the reset state, then one per
+control step, at ``fps`` = 50 that is real time) and then ``round(hold_s * fps)`` frames of a
+title card: the last frame dimmed, with the seed, the final distance and success or failure per
+panel.
 
 Headless rendering: importing ``hilserl`` sets ``MUJOCO_GL=egl`` on a Linux machine without a
 display. Where EGL is unavailable (no GPU driver, no libEGL), run with ``MUJOCO_GL=osmesa``
@@ -24,7 +26,6 @@ from __future__ import annotations
 import contextlib
 import os
 import time
-import uuid
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from pathlib import Path
@@ -35,7 +36,8 @@ import mujoco
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from hilserl.env import ACT_DIM, PusherReachEnv
+from hilserl.io import atomic_path
+from hilserl.tasks import TaskSpec, get
 
 __all__ = ["HOLD_S", "Policy", "render_rollouts"]
 
@@ -60,8 +62,20 @@ def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     return ImageFont.load_default(size=size)
 
 
-def _make_renderer(env: PusherReachEnv, width: int, height: int) -> mujoco.Renderer:
-    renderer = mujoco.Renderer(env.model, height=height, width=width)
+def _make_renderer(env, width: int, height: int) -> mujoco.Renderer:
+    import hilserl
+
+    hilserl.require_gl()
+    model = getattr(env.unwrapped, "model", None)
+    if not isinstance(model, mujoco.MjModel):
+        raise ValueError(f"cannot render {env.spec.id if env.spec else env}: not a MuJoCo env")
+    try:
+        renderer = mujoco.Renderer(model, height=height, width=width)
+    except Exception as e:  # no GL context (bad DISPLAY), framebuffer too large, ...
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise OSError(
+            f"cannot render at {width}x{height}: {first[:160]} (headless? MUJOCO_GL=egl)"
+        ) from None
     # mjv_updateScene leaves scene.flags alone, so setting them once holds for every frame
     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
     renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
@@ -87,7 +101,7 @@ def _text_block(
 def _overlay(
     pixels: np.ndarray, name: str, seed: int, t: int, steps: int, dist: float, radius: float
 ) -> np.ndarray:
-    """Panel label, live fingertip-to-target distance and the step counter."""
+    """Panel label, the live task metric (e.g. distance) and the step counter."""
     img = Image.fromarray(pixels)
     draw = ImageDraw.Draw(img, "RGBA")  # RGBA mode blends the translucent boxes
     size = max(10, img.height // 20)
@@ -134,47 +148,49 @@ def _side_by_side(panels: Sequence[np.ndarray]) -> np.ndarray:
 class _Panel:
     """One policy on its own env and renderer: the state of one column of the video."""
 
-    def __init__(self, name: str, policy: Policy, env: PusherReachEnv, width: int, height: int):
-        self.name, self.policy, self.env = name, policy, env
+    def __init__(self, name: str, policy: Policy, spec: TaskSpec, env, width: int, height: int):
+        self.name, self.policy, self.spec, self.env = name, policy, spec, env
         self.renderer = _make_renderer(env, width, height)
-        self.camera = env.camera_name or "top"
+        camera = getattr(env.unwrapped, "camera_name", None)
+        self.camera = camera if camera is not None else -1  # -1: MuJoCo's free camera
+        self.act_shape = env.action_space.shape
+        self.steps = env.spec.max_episode_steps or spec.max_episode_steps or 0
+        self.radius = getattr(env.unwrapped, "success_radius", spec.success_radius)
         self.render_seconds, self.renders = 0.0, 0
+
+    def _read(self, info: dict) -> tuple[float, bool]:
+        try:
+            return self.spec.read_metric(info), self.spec.read_success(info, self.radius)
+        except KeyError:  # a third-party env's reset info may not carry the metric
+            return float("nan"), False
 
     def reset(self, seed: int) -> None:
         self.seed, self.t = seed, 0
-        self.obs, _ = self.env.reset(seed=seed)
-        self.dist = self.env.distance()
-        self.success = self.dist < self.env.success_radius
+        self.obs, info = self.env.reset(seed=seed)
+        self.dist, self.success = self._read(info)
         self.done = False
 
     def step(self) -> None:
         if self.done:
             return  # a finished panel keeps showing its last state
         action = self.policy.act(self.obs, deterministic=True)
-        action = np.asarray(action, dtype=np.float32).reshape(ACT_DIM)
+        action = np.asarray(action, dtype=np.float32).reshape(self.act_shape)
         self.obs, _, terminated, truncated, info = self.env.step(action)
-        self.dist, self.success = float(info["distance"]), bool(info["is_success"])
+        self.dist, self.success = self._read(info)
         self.done = bool(terminated or truncated)
         self.t += 1
 
     def snapshot(self) -> np.ndarray:
         t0 = time.perf_counter()
-        self.renderer.update_scene(self.env.data, camera=self.camera)
+        self.renderer.update_scene(self.env.unwrapped.data, camera=self.camera)
         self.pixels = self.renderer.render()
         self.render_seconds += time.perf_counter() - t0
         self.renders += 1
         return self.pixels
 
     def live(self) -> np.ndarray:
-        env = self.env
         return _overlay(
-            self.snapshot(),
-            self.name,
-            self.seed,
-            self.t,
-            env.episode_steps,
-            self.dist,
-            env.success_radius,
+            self.snapshot(), self.name, self.seed, self.t, self.steps, self.dist, self.radius
         )
 
     def card(self) -> np.ndarray:
@@ -183,6 +199,11 @@ class _Panel:
     def close(self) -> None:
         self.renderer.close()
         self.env.close()
+
+
+def _close_quietly(writer) -> None:
+    with contextlib.suppress(Exception):
+        writer.close()
 
 
 def render_rollouts(
@@ -195,12 +216,13 @@ def render_rollouts(
     env_kwargs: Mapping[str, Any] | None = None,
     hold_s: float = HOLD_S,
     crf: int = CRF,
+    spec: TaskSpec | str = "pusher_reach",
 ) -> dict[str, Any]:
     """Roll out every policy on every seed and write one MP4 with the policies side by side.
 
     ``width`` and ``height`` are one panel's size and must be even (yuv420p subsamples chroma 2x2).
-    ``env_kwargs`` go to each ``PusherReachEnv``. An existing ``out`` is replaced; whether that is
-    allowed is the caller's decision.
+    ``spec`` is the task; ``env_kwargs`` go to each of its envs. An existing ``out`` is
+    replaced; whether that is allowed is the caller's decision.
 
     Returns ``path``, ``frames`` written, ``seconds`` of video, ``width``/``height`` of the video,
     ``render_fps`` (rendered video frames -- title-card repeats not counted -- per wall-clock
@@ -216,6 +238,7 @@ def render_rollouts(
         raise ValueError(f"panel width and height must be even and >= 2, got {width}x{height}")
     if fps <= 0 or hold_s < 0:
         raise ValueError("fps must be > 0 and hold_s >= 0")
+    spec = get(spec)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     # the env sizes its model's offscreen framebuffer to width x height
@@ -223,58 +246,53 @@ def render_rollouts(
     hold_frames = round(hold_s * fps)
     final_distance: dict[str, dict[int, float]] = {name: {} for name in policies}
     success: dict[str, dict[int, bool]] = {name: {} for name in policies}
-    # a fresh name beside ``out`` (os.replace must not cross filesystems) that ffmpeg creates,
-    # so the file gets the umask's permissions rather than mkstemp's 0600
-    tmp = out.with_name(f".{out.stem}.{uuid.uuid4().hex[:12]}.tmp.mp4")
     panels: list[_Panel] = []
-    writer = None
     frames = rendered = 0
     try:
         for name, policy in policies.items():
-            panels.append(_Panel(name, policy, PusherReachEnv(**kwargs), width, height))
-        start = time.perf_counter()  # the clock covers rollouts, drawing and encoding, not setup
-        writer = imageio.get_writer(
-            tmp,
-            format="FFMPEG",
-            mode="I",
-            fps=fps,
-            codec="libx264",
-            quality=None,  # rate set by -crf below instead of imageio's 0-10 scale
-            pixelformat="yuv420p",
-            macro_block_size=2,  # sizes are validated even, so ffmpeg never rescales
-            ffmpeg_log_level="error",
-            output_params=["-crf", str(crf), "-movflags", "+faststart"],
-        )
-        for seed in map(int, seeds):
-            for panel in panels:
-                panel.reset(seed)
-            while True:
-                writer.append_data(_side_by_side([panel.live() for panel in panels]))
-                frames += 1
-                rendered += 1
-                if all(panel.done for panel in panels):
-                    break
+            env = spec.make_env(None, **kwargs)
+            panels.append(_Panel(name, policy, spec, env, width, height))
+        # the project's atomic writer: a temp name beside ``out`` that replaces it when complete
+        with atomic_path(out, suffix=".tmp.mp4") as tmp, contextlib.ExitStack() as stop:
+            start = time.perf_counter()  # the clock covers rollouts, drawing and encoding
+            writer = imageio.get_writer(
+                tmp,
+                format="FFMPEG",
+                mode="I",
+                fps=fps,
+                codec="libx264",
+                quality=None,  # rate set by -crf below instead of imageio's 0-10 scale
+                pixelformat="yuv420p",
+                macro_block_size=2,  # sizes are validated even, so ffmpeg never rescales
+                ffmpeg_log_level="error",
+                output_params=["-crf", str(crf), "-movflags", "+faststart"],
+            )
+            # imageio's __exit__ skips close() on an exception and leaves ffmpeg running; close it
+            # before the temp file is removed (a no-op after success), or ffmpeg writes it anew
+            stop.callback(_close_quietly, writer)
+            for seed in map(int, seeds):
                 for panel in panels:
-                    panel.step()
-            card = _side_by_side([panel.card() for panel in panels])
-            for _ in range(hold_frames):
-                writer.append_data(card)
-            frames += hold_frames
-            for panel in panels:
-                final_distance[panel.name][seed] = panel.dist
-                success[panel.name][seed] = panel.success
-        writer.close()  # ffmpeg finishes the file here; its errors surface
-        wall = time.perf_counter() - start
-        os.replace(tmp, out)
+                    panel.reset(seed)
+                while True:
+                    writer.append_data(_side_by_side([panel.live() for panel in panels]))
+                    frames += 1
+                    rendered += 1
+                    if all(panel.done for panel in panels):
+                        break
+                    for panel in panels:
+                        panel.step()
+                card = _side_by_side([panel.card() for panel in panels])
+                for _ in range(hold_frames):
+                    writer.append_data(card)
+                frames += hold_frames
+                for panel in panels:
+                    final_distance[panel.name][seed] = panel.dist
+                    success[panel.name][seed] = panel.success
+            writer.close()  # ffmpeg finishes the file here; its errors surface
+            wall = time.perf_counter() - start
     finally:
-        if writer is not None:
-            # imageio's __exit__ skips close() on an exception and leaves ffmpeg running; close
-            # here (a no-op after success) so the partial file is gone before we return
-            with contextlib.suppress(Exception):
-                writer.close()
         for panel in panels:
             panel.close()
-        tmp.unlink(missing_ok=True)
     render_seconds = sum(panel.render_seconds for panel in panels)
     return {
         "path": str(out),

@@ -16,10 +16,13 @@ import os
 import signal
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from hilserl.config import RunConfig
+from hilserl.experiment.snapshot import config_diff, locked
+from hilserl.io import read_json
+from hilserl.system import stop_pool, worker_init
 
 
 class SweepFailed(RuntimeError):
@@ -56,6 +59,11 @@ def plan(base: RunConfig, seeds, out: Path, swept: str = "", values=None) -> lis
                 changes[field] = value
             cfg = dataclasses.replace(base, **changes).resolved()
             cfg.validate()
+            if swept and getattr(cfg, field) != value:  # e.g. --smoke clamped a swept budget
+                raise ValueError(
+                    f"--{swept} {value} would run as {getattr(cfg, field)} (clamped by --smoke); "
+                    "sweep values that are not clamped, or drop --smoke"
+                )
             jobs.append(cfg)
     return jobs
 
@@ -90,12 +98,23 @@ def run_job(cfg_dict: dict) -> dict:
     }
 
 
-def _prepare(cfg: RunConfig) -> RunConfig | None:
+def _prepare(cfg: RunConfig, force: bool = False) -> RunConfig | None:
+    """What to do with one job: None (finished with these settings), resume, or start afresh.
+    A folder that holds a run with other settings is refused unless ``force``."""
     st = status(cfg)
+    if st != "new":
+        diff = config_diff(read_json(Path(cfg.out) / "config.json"), cfg)
+        if diff and not force:
+            raise ValueError(
+                f"{cfg.out} holds a {st} run with other settings ({', '.join(diff[:4])}); "
+                "use another --out, or --force to redo it"
+            )
+        if force or diff:
+            return dataclasses.replace(cfg, force=True, resume=False)
     if st == "finished":
         return None
     if st == "partial" and (Path(cfg.out) / "state").is_dir():
-        return dataclasses.replace(cfg, resume=True)
+        return dataclasses.replace(cfg, resume=True, force=False)
     return dataclasses.replace(cfg, force=True)
 
 
@@ -109,16 +128,21 @@ def sweep(
     swept_flag: str | None = None,
     swept_values=None,
 ) -> dict:
-    from tqdm import tqdm
-
-    from eval.ledger import write_report
-
     if workers < 1:
         raise ValueError(f"--workers must be >= 1, got {workers}")
     if backend not in ("local", "ray"):
         raise ValueError(f"--backend must be local or ray, got {backend!r}")
     jobs = plan(base, seeds, out, swept_flag or "", swept_values)
-    todo = [(c, p) for c in jobs if (p := _prepare(c)) is not None]
+    with locked(out, "sweep"):
+        todo = [(c, p) for c in jobs if (p := _prepare(c, base.force)) is not None]
+        return _sweep(base, jobs, todo, out, workers, backend, ray_address)
+
+
+def _sweep(base, jobs, todo, out: Path, workers, backend, ray_address) -> dict:
+    from tqdm import tqdm
+
+    from hilserl.report import write_report
+
     print(
         f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already finished, "
         f"{len(todo)} to run on {backend} ({workers} workers)",
@@ -176,29 +200,39 @@ def sweep(
 
 
 def run_local(todo, workers: int, bar, results: list) -> None:
-    ctx = mp.get_context("spawn")  # fresh interpreters: no forked torch/OpenMP state
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=ctx)
-    futs = [pool.submit(run_job, dataclasses.asdict(p)) for _, p in todo]
+    """At most ``workers`` jobs in flight, the next submitted only when one ends, so an
+    interrupt never finds a queued job about to start."""
     from hilserl.experiment import Interrupted
 
+    ctx = mp.get_context("spawn")  # fresh interpreters: no forked torch/OpenMP state
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, len(todo)),
+        mp_context=ctx,
+        initializer=worker_init,
+        initargs=(os.getpid(),),
+    )
+    queue = [dataclasses.asdict(p) for _, p in todo]
+    running: dict = {}
     try:
-        for f in as_completed(futs):
-            try:
-                results.append(f.result())
-            except Interrupted:
-                raise KeyboardInterrupt from None
-            except Exception as e:  # one bad seed must not sink the others
-                results.append({"out": "?", "error": str(e).splitlines()[0] if str(e) else repr(e)})
-            bar.update(1)
+        while queue or running:
+            while queue and len(running) < workers:
+                job = queue.pop(0)
+                running[pool.submit(run_job, job)] = job["out"]
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for f in done:
+                out = running.pop(f)
+                try:
+                    results.append(f.result())
+                except Interrupted:
+                    raise KeyboardInterrupt from None
+                except Exception as e:  # one bad seed must not sink the others
+                    msg = str(e).splitlines()[0] if str(e) else repr(e)
+                    results.append({"out": out, "error": msg})
+                bar.update(1)
     except BaseException:
-        # cancel what has not started; running jobs stop at their next step (SIGTERM sets their
-        # stop flag), keeping their state from the last eval point for the next sweep to resume
-        for f in futs:
-            f.cancel()
-        for proc in list((pool._processes or {}).values()):
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(proc.pid, signal.SIGTERM)
-        pool.shutdown(wait=True, cancel_futures=True)
+        # running jobs stop at their next step (SIGTERM sets their stop flag), keeping their
+        # state from the last eval point for the next sweep to resume
+        stop_pool(pool)
         raise
     pool.shutdown()
 

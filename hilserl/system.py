@@ -33,3 +33,59 @@ def tune_malloc() -> bool:
     )
     _DONE = ok
     return ok
+
+
+def die_with_parent(parent: int, grace_s: float = 10.0) -> None:
+    """Make a pool worker exit when its parent dies (a SIGKILLed ``run`` or ``sweep``).
+
+    A watchdog thread polls the parent's pid; once orphaned it sends this process SIGTERM, whose
+    handler stops the job at its next safe point (its last eval state kept), then exits after
+    ``grace_s``: the pool's worker loop would otherwise wait forever for a next job on a pipe it
+    holds both ends of. ``parent`` is the pid that made the pool: a worker can outlive it before
+    its initializer even runs (spawning takes seconds)."""
+    import os
+    import signal
+    import threading
+    import time
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(grace_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
+
+
+def worker_init(parent: int) -> None:
+    """Initializer of every pool worker: exit with the parent (``die_with_parent``), and ignore
+    SIGINT outside a job. A Ctrl-C to the process group then never lands as KeyboardInterrupt in
+    a worker holding the result queue's lock (which deadlocks the pool's shutdown); the parent
+    stops its workers with SIGTERM, whose handler a run installs while it works. Give it the
+    creating process's pid: ``initializer=worker_init, initargs=(os.getpid(),)``."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
+
+def stop_pool(pool, grace_s: float = 30.0) -> None:
+    """SIGTERM each worker of a ``ProcessPoolExecutor`` (a run stops at its next step, its last
+    eval state kept), wait up to ``grace_s``, SIGKILL whatever is left, then shut down."""
+    import contextlib
+    import os
+    import signal
+    import time
+
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for proc in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(proc.pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    for proc in procs:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+            proc.join(5)
+    pool.shutdown(wait=True, cancel_futures=True)

@@ -4,8 +4,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import hilserl
-from hilserl.env import LINK1, LINK2
+import hilserl  # noqa: F401
+from hilserl.tasks.arm2link import LINK1, LINK2
+from hilserl.tasks.pusher_reach import ENV_ID
 from scripted_expert import ScriptedExpert, ik, joint_angles
 
 
@@ -32,13 +33,13 @@ def test_ik_reaches_random_targets_with_a_fixed_elbow_branch():
 
 
 def test_joint_angles_from_observation():
-    env = gym.make(hilserl.ENV_ID)
+    env = gym.make(ENV_ID)
     obs, _ = env.reset(seed=4)
     assert joint_angles(obs) == pytest.approx(env.unwrapped.data.qpos, abs=1e-6)
 
 
 def run_expert(seeds, **env_kw):
-    env = gym.make(hilserl.ENV_ID, **env_kw)
+    env = gym.make(ENV_ID, **env_kw)
     expert = ScriptedExpert()
     finals, returns = [], []
     for s in seeds:
@@ -65,7 +66,7 @@ def test_expert_solves_from_random_starts_far_from_home():
 
 
 def test_expert_actions_are_in_the_box_and_batch_like_single():
-    env = gym.make(hilserl.ENV_ID)
+    env = gym.make(ENV_ID)
     expert = ScriptedExpert()
     obs = np.stack([env.reset(seed=s)[0] for s in range(16)])
     a = expert.act(obs)

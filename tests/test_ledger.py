@@ -6,17 +6,10 @@ import json
 
 import pytest
 
-from eval.ledger import (
-    build_ledger,
-    find_runs,
-    load_run,
-    to_csv,
-    to_json,
-    to_markdown,
-    to_terminal,
-    write_report,
-)
+from eval.ledger import build_ledger, to_csv, to_json, to_markdown, to_terminal
+from eval.runs import find_runs, load_run
 from eval.stats import wilson_interval
+from hilserl.report import write_report, write_run_curve
 
 N = 30
 # seed: (prior dist, prior k, HIL k, scratch k, scratch steps-to-threshold) -- the reference
@@ -246,8 +239,6 @@ def test_write_report(tmp_path, run_dirs):
 
 
 def test_plot_run_curve(tmp_path):
-    from eval.plots import plot_run_curve
-
-    png = plot_run_curve(fake_metrics(0), tmp_path / "fig" / "curve.png")
+    png = write_run_curve(fake_metrics(0), tmp_path / "fig" / "curve.png")
     assert png.read_bytes().startswith(b"\x89PNG")
     assert [p.name for p in png.parent.iterdir()] == ["curve.png"]

@@ -9,7 +9,7 @@ import torch
 from hilserl.config import RunConfig, seed_sets
 from hilserl.evaluate import Evaluator
 from hilserl.experiment import (
-    Hooks,
+    Dims,
     Intervener,
     collect_corrections,
     make_nets,
@@ -18,6 +18,7 @@ from hilserl.experiment import (
     torch_gen,
     train_arm,
 )
+from hilserl.experiment.hooks import Hooks
 from hilserl.sac import SAC
 
 
@@ -25,14 +26,22 @@ def test_intervener_rule():
     iv = Intervener(patience=3, steps=2, min_dist=0.03)
     for d in (0.2, 0.15, 0.15, 0.15):  # improves, then stalls 2 steps: not yet
         assert not iv.should_intervene()
-        iv.observe(d, was_expert=False)
+        iv.observe(d, d, was_expert=False)
     assert not iv.should_intervene()
-    iv.observe(0.15, was_expert=False)  # third stalled step of the policy
-    iv.observe(0.15, was_expert=False)
+    iv.observe(0.15, 0.15, was_expert=False)  # third stalled step of the policy
+    iv.observe(0.15, 0.15, was_expert=False)
     assert iv.should_intervene() and iv.should_intervene() and not iv.should_intervene()
     iv.reset()
     for _ in range(10):  # stalled but already close: never intervene
-        iv.observe(0.01, was_expert=False)
+        iv.observe(0.01, 0.01, was_expert=False)
+    assert not iv.should_intervene()
+
+
+def test_intervener_reads_progress_not_the_metric():
+    # push: the graded distance is flat through the approach while progress improves
+    iv = Intervener(patience=3, steps=2, min_dist=0.03)
+    for k in range(10):
+        iv.observe(0.3 - 0.01 * k, 0.1, was_expert=False)
     assert not iv.should_intervene()
 
 
@@ -50,15 +59,19 @@ def test_interventions_go_to_both_buffers_and_count_as_online_samples(tmp_path):
         quiet=True,
         out=str(tmp_path),
     )
-    corr = collect_corrections(cfg.env_id, seed_sets(cfg)["corrections"])
+    spec = cfg.task()
+    cfg = cfg.resolved(spec)
+    dims = Dims.of(spec)
+    corr = collect_corrections(spec, seed_sets(cfg)["corrections"])
     n_corr = corr["obs"].shape[0]
-    actor, critic = make_nets(cfg, "t")
+    actor, critic = make_nets(cfg, dims, "t")
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "t"))
-    replay = make_replay(cfg, "hil", corr, cfg.hil_steps, extra_corr=cfg.hil_steps)
-    ev = Evaluator(cfg.env_id, seed_sets(cfg)["validation"])
+    replay = make_replay(cfg, dims, "hil", corr, cfg.hil_steps, extra_corr=cfg.hil_steps)
+    ev = Evaluator(spec, seed_sets(cfg)["validation"])
     res = train_arm(
         "hil",
         cfg,
+        spec,
         sac,
         replay,
         ev,

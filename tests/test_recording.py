@@ -5,8 +5,9 @@ from __future__ import annotations
 import pytest
 from rerun.chunk import RrdReader
 
-from hilserl.env import EPISODE_STEPS, PusherReachEnv
 from hilserl.recording import APPLICATION_ID, RerunRecorder, arm_positions, read_entity_paths
+from hilserl.tasks.pusher_reach import MAX_EPISODE_STEPS as EPISODE_STEPS
+from hilserl.tasks.pusher_reach import SPEC
 from scripted_expert import ScriptedExpert
 
 ARMS = ("hil", "scratch")
@@ -15,7 +16,7 @@ ARMS = ("hil", "scratch")
 @pytest.fixture(scope="module")
 def rrd(tmp_path_factory):
     path = tmp_path_factory.mktemp("rrd") / "serl.rrd"
-    env = PusherReachEnv()
+    env = SPEC.make_env()
     try:
         with RerunRecorder(path) as rec:
             for step in range(3):
@@ -79,11 +80,11 @@ def test_rollout_logs_every_frame(rrd):
 
 
 def test_arm_positions_match_the_env():
-    env = PusherReachEnv()
+    env = SPEC.make_env()
     env.reset(seed=2)
     pos = arm_positions(env)
-    assert pos["fingertip"][:2] == pytest.approx(env.fingertip())
-    assert pos["target"][:2] == pytest.approx(env.target())
+    assert pos["fingertip"][:2] == pytest.approx(env.unwrapped.fingertip())
+    assert pos["target"][:2] == pytest.approx(env.unwrapped.target())
     assert float(((pos["elbow"] - pos["shoulder"]) ** 2).sum() ** 0.5) == pytest.approx(0.10)
     env.close()
 

@@ -10,8 +10,8 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from hilserl.env import EPISODE_STEPS
 from hilserl.render import HOLD_S, render_rollouts
+from hilserl.tasks.pusher_reach import MAX_EPISODE_STEPS as EPISODE_STEPS
 from scripted_expert import ScriptedExpert
 
 SEEDS = [3, 11]
@@ -112,7 +112,7 @@ def test_final_distances(video):
 
 def test_replaces_atomically_and_keeps_old_file_on_failure(tmp_path):
     out = tmp_path / "one.mp4"
-    small = dict(width=64, height=64, env_kwargs={"episode_steps": 5}, hold_s=0.1)
+    small = dict(width=64, height=64, env_kwargs={"max_episode_steps": 5}, hold_s=0.1)
     first = render_rollouts({"expert": ScriptedExpert()}, [0], out, **small)
     assert first["frames"] == 6 + 5
     before = out.read_bytes()

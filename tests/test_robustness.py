@@ -16,7 +16,6 @@ import torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import hilserl
 from hilserl import cli
 from hilserl.config import RunConfig
 from hilserl.io import RunFileError, atomic_write_json
@@ -37,7 +36,7 @@ SMALL = ["--corr-episodes", "4", "--prior-steps", "200", "--hil-steps", "600",
     )
 )
 def test_env_accepts_valid_and_rejects_bad_actions_with_value_error(values):
-    env = gym.make(hilserl.ENV_ID).unwrapped
+    env = gym.make("hilserl/PusherReach-v0").unwrapped
     env.reset(seed=0)
     a = np.array(values, dtype=np.float64)
     valid = a.shape == (2,) and np.isfinite(a).all()
@@ -145,7 +144,7 @@ def test_wrong_shapes_and_wrong_env_are_refused(finished_run, tmp_path):
         load_actor(tmp_path / "shapes.pt")
     torch.save(dict(ck, env_id="Reacher-v5"), tmp_path / "env.pt")
     with pytest.raises(RunFileError, match="Reacher-v5"):
-        load_actor(tmp_path / "env.pt", expect_env_id=hilserl.ENV_ID)
+        load_actor(tmp_path / "env.pt", expect_env_id="hilserl/PusherReach-v0")
     torch.save({"format": "something-else"}, tmp_path / "foreign.pt")
     with pytest.raises(RunFileError, match="not a hilserl actor"):
         load_actor(tmp_path / "foreign.pt")

@@ -1,4 +1,5 @@
-"""The pusher_reach env: gymnasium contract, determinism, reward terms, bad actions."""
+"""The pusher_reach env: its geometry, layout, reward terms, bad actions (the suite-wide checks
+are in test_tasks.py)."""
 
 import gymnasium as gym
 import mujoco
@@ -6,12 +7,13 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import hilserl
-from hilserl import env as E
+import hilserl  # noqa: F401  (registers the suite)
+from hilserl.tasks import arm2link as A
+from hilserl.tasks import pusher_reach as E
 
 
 def make(**kw):
-    return gym.make(hilserl.ENV_ID, **kw)
+    return gym.make(E.ENV_ID, **kw)
 
 
 def test_check_env_passes_including_render():
@@ -30,11 +32,11 @@ def test_registered_and_rgb_render_is_not_blank():
 
 
 def test_model_geometry_matches_module_constants():
-    m = mujoco.MjModel.from_xml_path(str(E.asset_path()))
+    m = mujoco.MjModel.from_xml_path(str(A.asset_path("pusher_reach.xml")))
     assert m.opt.timestep == pytest.approx(E.TIMESTEP)
-    assert m.body("body1").pos[0] == pytest.approx(E.LINK1)
-    assert m.body("fingertip").pos[0] == pytest.approx(E.LINK2)
-    assert m.jnt_range[m.joint("joint1").id] == pytest.approx([-E.ELBOW_LIMIT, E.ELBOW_LIMIT])
+    assert m.body("body1").pos[0] == pytest.approx(A.LINK1)
+    assert m.body("fingertip").pos[0] == pytest.approx(A.LINK2)
+    assert m.jnt_range[m.joint("joint1").id] == pytest.approx([-A.ELBOW_LIMIT, A.ELBOW_LIMIT])
     assert (m.actuator_ctrlrange == [[-1, 1], [-1, 1]]).all()
     assert m.nq == 2 and m.nu == 2
     env = make()
@@ -43,9 +45,9 @@ def test_model_geometry_matches_module_constants():
 
 def test_spaces():
     env = make()
-    assert env.observation_space.shape == (E.OBS_DIM,)
+    assert env.observation_space.shape == (10,)
     assert env.observation_space.dtype == np.float32
-    assert env.action_space.shape == (E.ACT_DIM,)
+    assert env.action_space.shape == (A.ACT_DIM,)
     assert (env.action_space.low == -1).all() and (env.action_space.high == 1).all()
     obs, info = env.reset(seed=0)
     assert obs.dtype == np.float32 and env.observation_space.contains(obs)
@@ -104,15 +106,16 @@ def test_fingertip_matches_forward_kinematics_of_obs():
     for _ in range(10):
         obs, *_ = env.step(env.action_space.sample())
         q = np.arctan2(obs[2:4], obs[0:2])
-        tip = E.LINK1 * np.array([np.cos(q[0]), np.sin(q[0])]) + E.LINK2 * np.array(
+        tip = A.LINK1 * np.array([np.cos(q[0]), np.sin(q[0])]) + A.LINK2 * np.array(
             [np.cos(q.sum()), np.sin(q.sum())]
         )
         assert tip - obs[4:6] == pytest.approx(obs[8:10], abs=1e-5)
 
 
 def test_fixed_length_episode_is_truncation_not_termination():
-    env = make(episode_steps=50)
+    env = make()
     env.reset(seed=0)
+    assert env.spec.max_episode_steps == E.MAX_EPISODE_STEPS == 50
     flags = [env.step(np.zeros(2))[2:4] for _ in range(50)]
     assert not any(t for t, _ in flags)
     assert [tr for _, tr in flags] == [False] * 49 + [True]

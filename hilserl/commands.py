@@ -1,0 +1,215 @@
+"""The ``hilserl`` commands: each builds its typed config (hilserl.config) or reads its
+arguments and calls a plain function. ``hilserl.cli`` parses the command line and maps failures
+to one line and an exit status."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import signal
+import warnings
+from pathlib import Path
+
+from hilserl.config import BaselineConfig, RunConfig
+
+
+class CliError(Exception):
+    """A user-facing failure: printed as one line, exit status 2."""
+
+
+def _config(cls, ns: argparse.Namespace):
+    return cls(
+        **{f.name: getattr(ns, f.name) for f in dataclasses.fields(cls) if hasattr(ns, f.name)}
+    )
+
+
+def cmd_run(ns: argparse.Namespace) -> int:
+    from hilserl.experiment import format_summary, run
+
+    cfg = _config(RunConfig, ns)
+    m = run(cfg)
+    print()
+    print(format_summary(m))
+    print(f"\nwrote {cfg.resolved().out}/ (metrics.json, config.json, *_actor.pt, curve.png)")
+    return 0
+
+
+def cmd_export(ns: argparse.Namespace) -> int:
+    from hilserl.io import safe_torch_load
+    from hilserl.minari_io import export_corrections
+    from hilserl.policies import run_task
+
+    run = Path(ns.run)
+    spec = run_task(run)
+    corr = safe_torch_load(run / "corrections.pt")
+    corr.pop("fingerprint", None)
+    root = Path(ns.root) if ns.root else run / "minari"
+    path = export_corrections(corr, spec, ns.dataset_id, root)
+    n = len(corr["episode_return"])
+    print(f"wrote Minari dataset {ns.dataset_id} ({n} episodes) to {path}")
+    print(f"  reuse: hilserl run --env {spec.env_id} --corrections-from {path}")
+    return 0
+
+
+def cmd_tasks(ns: argparse.Namespace) -> int:
+    from hilserl.tasks import SUITE
+
+    print(tasks_table(list(SUITE.values()), measure=ns.measure))
+    return 0
+
+
+def cmd_baseline(ns: argparse.Namespace) -> int:
+    from hilserl.baseline import baseline
+
+    cfg = _config(BaselineConfig, ns)
+    res = baseline(cfg)
+    if cfg.json:
+        print(json.dumps(res, sort_keys=True))
+    else:
+        print(
+            f"{cfg.policy} policy on {res['env_id']} over {res['episodes']} episodes "
+            f"(seeds {res['seed_start']}..):"
+        )
+
+        def m(d):  # the expert ends within micrometres: keep its figure readable
+            return f"{d:.2e} m" if d < 1e-3 else f"{d:.4f} m"
+
+        print(
+            f"  mean final distance {m(res['mean_final_distance'])} "
+            f"(std {m(res['std_final_distance'])}, max {m(res['max_final_distance'])})"
+        )
+        print(f"  mean return         {res['mean_return']:.3f}")
+        print(f"  success rate        {res['success_rate']:.3f} at {res['success_radius']} m")
+    return 0
+
+
+def cmd_report(ns: argparse.Namespace) -> int:
+    from eval.runs import find_runs
+    from hilserl.report import write_report
+
+    dirs = [Path(d) for d in ns.dirs]
+    missing = [str(d) for d in dirs if not d.is_dir()]
+    if missing:
+        raise CliError(f"not a directory: {', '.join(missing)}")
+    if ns.ablation:
+        from eval import ablation
+        from hilserl.io import atomic_write_text
+
+        rows = ablation.build(dirs)
+        print(ablation.to_text(rows), end="")
+        if ns.out:
+            atomic_write_text(Path(ns.out) / "ablation.md", ablation.to_text(rows, markdown=True))
+            atomic_write_text(Path(ns.out) / "ablation.txt", ablation.to_text(rows))
+            print(f"\nwrote {ns.out}/ablation.md, ablation.txt")
+        return 0
+    if not find_runs(dirs):
+        raise CliError(f"no finished runs (metrics.json) under {' '.join(ns.dirs)}")
+    out = Path(ns.out) if ns.out else dirs[0] / "report"
+    paths = write_report(dirs, out)
+    print(paths["txt"].read_text(), end="")
+    print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
+    return 0
+
+
+def cmd_sweep(ns: argparse.Namespace) -> int:
+    from hilserl.sweep import sweep
+
+    swept, values = "", None
+    for f in dataclasses.fields(RunConfig):
+        v = getattr(ns, f.name, None)
+        if isinstance(v, list) and f.name != "hidden":
+            if len(v) > 1:
+                if swept:
+                    raise CliError(f"sweep one flag at a time (got --{swept} and --{f.name})")
+                swept, values = f.name.replace("_", "-"), v
+            setattr(ns, f.name, v[0])
+    if not ns.out:
+        raise CliError("--out DIR is required for a sweep")
+    base = _config(RunConfig, ns)
+    sweep(
+        base,
+        seeds=ns.seeds,
+        out=Path(ns.out),
+        workers=ns.workers,
+        backend=ns.backend,
+        ray_address=ns.ray_address,
+        swept_flag=swept,
+        swept_values=values,
+    )
+    return 0
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def cmd_render(ns: argparse.Namespace) -> int:
+    from hilserl import tasks
+    from hilserl.io import RunFileError
+    from hilserl.policies import load_policy, run_task
+    from hilserl.render import render_rollouts
+
+    names = [n.strip() for n in ns.policy.split(",") if n.strip()]
+    if not names:
+        raise CliError("--policy needs at least one name")
+    out = Path(ns.out)
+    if out.suffix.lower() != ".mp4":
+        raise CliError(f"--out must end in .mp4, got {out}")
+    if out.exists() and not ns.force:
+        raise CliError(f"{out} exists; pass --force to overwrite it")
+    if not 1 <= ns.episodes <= 10_000:
+        raise CliError(f"--episodes must be in [1, 10000], got {ns.episodes}")
+    if not 2 <= ns.size <= 4096:
+        raise CliError(f"--size must be in [2, 4096], got {ns.size}")
+    if ns.seed < 0:
+        raise CliError(f"--seed must be >= 0, got {ns.seed}")
+    try:
+        spec = tasks.get(ns.env) if ns.env else (run_task(ns.run) if ns.run else None)
+        spec = spec if spec is not None else tasks.get("pusher_reach")
+        policies = {n: load_policy(n, ns.run, seed=ns.seed, task=spec) for n in names}
+    except RunFileError as e:
+        raise CliError(str(e)) from None
+    seeds = [ns.seed + i for i in range(ns.episodes)]
+    # `kill` stops like Ctrl-C, so the temp file beside --out is removed on the way out
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    with warnings.catch_warnings():  # GLFW's own warning would add a second error line
+        warnings.simplefilter("ignore")
+        info = render_rollouts(policies, seeds, out, width=ns.size, height=ns.size, spec=spec)
+    print(
+        f"wrote {out}: {info['frames']} frames, {info['seconds']:.1f} s of video, "
+        f"{info['bytes'] / 1e6:.2f} MB, rendered at {info['render_fps']:.0f} frames/s"
+    )
+    for name, per_seed in info["final_distance"].items():
+        dists = ", ".join(f"{d:.3f}" for d in per_seed.values())
+        print(f"  {name:>8}: final distance {dists} m")
+    return 0
+
+
+def tasks_table(specs, measure: int = 0) -> str:
+    """The suite as a table; with ``measure`` > 0 the calibration figures are measured anew."""
+    from hilserl.baseline import baseline
+
+    head = ["task", "env id", "threshold", "success radius", "horizon", "budgets hil/scratch",
+            "random final", "expert final"]  # fmt: skip
+    rows = []
+    for spec in specs:
+        cal = dict(spec.calibration)
+        if measure > 0:
+            for pol in ("random", "expert"):
+                r = baseline(BaselineConfig(policy=pol, env_id=spec.env_id, episodes=measure))
+                cal[f"{pol}_final"] = r["mean_final_distance"]
+                cal[f"{pol}_success"] = r["success_rate"]
+
+        def fig(k, cal=cal):
+            v, win = cal.get(f"{k}_final"), cal.get(f"{k}_success")
+            return "-" if v is None else f"{v:.4g}" + ("" if win is None else f" ({win:.2f})")
+
+        b = spec.budgets
+        rows.append([spec.name, spec.env_id, f"{spec.threshold:g}", f"{spec.success_radius:g}",
+                     str(spec.max_episode_steps), f"{b.hil_steps:,}/{b.scratch_steps:,}",
+                     fig("random"), fig("expert")])  # fmt: skip
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in [head, *rows]]
+    src = f"measured on {measure} seeds" if measure else "documented (`--measure N` re-measures)"
+    return "\n".join(lines) + f"\n\nfinal = mean final metric (success rate); {src}"

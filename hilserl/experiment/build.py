@@ -1,0 +1,137 @@
+"""Assembling the learners of a run from its config and its task: networks built from the env's
+spaces, learner configs derived from the run config, replays, and the AWAC prior."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import torch
+
+from hilserl.awac import AWACConfig, train_prior
+from hilserl.config import RunConfig
+from hilserl.experiment.errors import NumericalFault
+from hilserl.nets import Actor, EnsembleCritic
+from hilserl.replay import Replay
+from hilserl.sac import SACConfig
+from hilserl.seeding import stream_seed, torch_gen
+from hilserl.tasks import TaskSpec
+
+COLUMNS = ("obs", "action", "reward", "next_obs", "terminated", "truncated")
+
+
+@dataclass(frozen=True)
+class Dims:
+    """What the learners need to know of a task: its sizes (from the spaces) and obs scale."""
+
+    obs_dim: int
+    act_dim: int
+    obs_scale: tuple[float, ...] | None = None
+
+    @classmethod
+    def of(cls, spec: TaskSpec) -> Dims:
+        env = spec.make_env()
+        obs_space, act_space = env.observation_space, env.action_space
+        env.close()
+        if len(obs_space.shape or ()) != 1 or len(act_space.shape or ()) != 1:
+            raise ValueError(
+                f"{spec.env_id}: needs flat Box observations and actions, got "
+                f"{obs_space} and {act_space}"
+            )
+        if not ((act_space.low == -1).all() and (act_space.high == 1).all()):
+            raise ValueError(
+                f"{spec.env_id}: actions must lie in [-1, 1] (the actor is tanh-squashed); wrap "
+                "the env in gymnasium.wrappers.RescaleAction(env, -1, 1)"
+            )
+        scale = spec.obs_scale
+        if scale is not None and len(scale) != obs_space.shape[0]:
+            raise ValueError(
+                f"{spec.name}: obs_scale has {len(scale)} entries, obs has {obs_space.shape[0]}"
+            )
+        return cls(int(obs_space.shape[0]), int(act_space.shape[0]), scale)
+
+
+def make_nets(cfg: RunConfig, dims: Dims, stream: str) -> tuple[Actor, EnsembleCritic]:
+    gen = torch_gen(cfg.seed, stream)
+    hidden = tuple(cfg.hidden)
+    o, a, s = dims.obs_dim, dims.act_dim, dims.obs_scale
+    actor = Actor(o, a, hidden, cfg.activation, cfg.log_std_init, gen, s)
+    critic = EnsembleCritic(o, a, cfg.n_critics, hidden, cfg.activation, cfg.layer_norm, gen, s)
+    return actor.to(cfg.device), critic.to(cfg.device)
+
+
+# the learner configs' keys are the run config's, except the one learning rate both nets share
+_RENAMED = {
+    "actor_lr": "lr",
+    "critic_lr": "lr",
+    "beta": "awac_beta",
+    "max_weight": "awac_max_weight",
+}
+
+
+def _derive(cls, cfg: RunConfig, **fixed):
+    names = [f.name for f in dataclasses.fields(cls) if f.name not in fixed]
+    return cls(**{n: getattr(cfg, _RENAMED.get(n, n)) for n in names}, **fixed)
+
+
+def sac_config(cfg: RunConfig) -> SACConfig:
+    return _derive(SACConfig, cfg)
+
+
+def awac_config(cfg: RunConfig) -> AWACConfig:
+    return _derive(AWACConfig, cfg, steps=cfg.prior_steps)
+
+
+def make_replay(
+    cfg: RunConfig,
+    dims: Dims,
+    arm: str,
+    corr: dict | None,
+    online_capacity: int,
+    extra_corr: int = 0,
+) -> Replay:
+    """A replay for one phase: the corrections pre-loaded (when given) in its permanent region,
+    with ``extra_corr`` spare rows there for live interventions."""
+    n = corr["obs"].shape[0] if corr is not None else 0
+    rp = Replay(
+        dims.obs_dim,
+        dims.act_dim,
+        n + extra_corr,
+        online_capacity,
+        seed=stream_seed(cfg.seed, f"{arm}/replay"),
+        device=cfg.device,
+    )
+    if corr is not None:
+        rp.add_corrections(*(corr[k].to(cfg.device) for k in COLUMNS))
+    return rp
+
+
+def check_finite(info: dict, phase: str, step: int) -> None:
+    vals = torch.stack([v.float().reshape(()) for v in info.values()])
+    if not torch.isfinite(vals).all():
+        bad = [k for k, v in info.items() if not torch.isfinite(v).all()]
+        raise NumericalFault(f"non-finite {', '.join(bad)} in phase {phase} at step {step}")
+
+
+def build_prior(cfg: RunConfig, dims: Dims, corr: dict, on_step=None):
+    """AWAC on the corrections alone. Returns (actor, critic, critic_target, loss history)."""
+    actor, critic = make_nets(cfg, dims, "prior/init")
+    hist: dict[str, list] = {"step": [], "critic_loss": [], "actor_loss": []}
+
+    def log(step: int, info: dict) -> None:
+        check_finite(info, "prior", step)
+        hist["step"].append(step)
+        hist["critic_loss"].append(float(info["critic_loss"]))
+        hist["actor_loss"].append(float(info["actor_loss"]))
+        if on_step is not None:
+            on_step(step, info)
+
+    actor, critic, critic_target = train_prior(
+        make_replay(cfg, dims, "prior", corr, 0),
+        actor,
+        critic,
+        awac_config(cfg),
+        torch_gen(cfg.seed, "prior/sample"),
+        log,
+    )
+    return actor, critic, critic_target, hist

@@ -1,0 +1,82 @@
+"""The metrics schema of a run (``metrics.json``): every figure the ledgers and reports read."""
+
+from __future__ import annotations
+
+from eval.stats import newcombe_diff_interval, steps_to_threshold
+from hilserl.evaluate import EvalResult
+
+ARMS = ("hil", "scratch")
+
+
+def eval_dict(r: EvalResult) -> dict:
+    return {"dist": r.mean_dist, "success_rate": r.success_rate, "successes": r.successes, "n": r.n}
+
+
+def build_metrics(
+    cfg, corr, prior_val, random_val, expert_val, results, tests, wall, prior_hist
+) -> dict:
+    thr = cfg.threshold
+    m = {
+        "seed": cfg.seed,
+        "env_id": cfg.env_id,
+        "threshold": thr,
+        "success_radius": cfg.success_radius,
+        "corr_episodes": cfg.corr_episodes,
+        "corr_transitions": int(corr["obs"].shape[0]),
+        "expert_return": float(corr["episode_return"].mean()),
+        "n_pooled": cfg.eval_episodes,
+        "hil_steps": cfg.hil_steps,
+        "scratch_steps": cfg.scratch_steps,
+        "random_eval_dist": random_val.mean_dist,
+        "expert_eval_dist": expert_val.mean_dist,
+        "prior_eval_dist": prior_val.mean_dist,
+        "prior_test_dist": tests["prior"]["dist"],
+        "prior_success_rate": tests["prior"]["success_rate"],
+        "prior_successes": tests["prior"]["successes"],
+        "arms": list(results),
+        "curves": {a: r.curve for a, r in results.items()},
+        "prior_history": prior_hist,
+        "interventions": results["hil"].interventions if "hil" in results else 0,
+        "wall_clock": {k: round(v, 3) for k, v in wall.items()},
+        "selection": "best checkpoint chosen on validation seeds; success rates on test seeds",
+    }
+    if cfg.swept:
+        m["swept"] = {"flag": cfg.swept, "value": getattr(cfg, cfg.swept.replace("-", "_"))}
+    k_prior, n = tests["prior"]["successes"], tests["prior"]["n"]
+    for arm in ARMS:
+        if arm not in results:  # arm not run (--arms): its figures are absent, not invented
+            m |= {f"{arm}_{k}": None for k in ("steps_to_threshold", "best_dist", "best_step",
+                  "success_rate", "successes", "final_dist", "final_success_rate",
+                  "final_successes", "online_best_dist", "online_max_dist")}  # fmt: skip
+            continue
+        r = results[arm]
+        b, f, o = tests[f"{arm}_best"], tests[f"{arm}_final"], tests[f"{arm}_online"]
+        online = [d for s, d in zip(r.curve["steps"], r.curve["dist"], strict=True) if s > 0]
+        f_lo, f_hi = newcombe_diff_interval(f["successes"], n, k_prior, n)
+        o_lo, o_hi = newcombe_diff_interval(o["successes"], n, k_prior, n)
+        m |= {
+            f"{arm}_steps_to_threshold": steps_to_threshold(r.curve["steps"], r.curve["dist"], thr),
+            f"{arm}_online_best_step": r.online_best_step,
+            f"{arm}_online_successes": o["successes"],
+            f"{arm}_online_success_rate": o["success_rate"],
+            f"{arm}_online_test_dist": o["dist"],
+            # the online policy against the prior alone: does fine-tuning improve it?
+            f"{arm}_final_vs_prior_ci": [f_lo, f_hi],
+            f"{arm}_online_vs_prior_ci": [o_lo, o_hi],
+            f"{arm}_best_dist": r.best_dist,
+            f"{arm}_best_step": r.best_step,
+            f"{arm}_test_dist": b["dist"],
+            f"{arm}_success_rate": b["success_rate"],
+            f"{arm}_successes": b["successes"],
+            f"{arm}_final_dist": f["dist"],
+            f"{arm}_final_success_rate": f["success_rate"],
+            f"{arm}_final_successes": f["successes"],
+            f"{arm}_online_best_dist": min(online) if online else None,
+            f"{arm}_online_max_dist": max(online) if online else None,
+        }
+    if "hil" in results and "scratch" in results:
+        lo, hi = newcombe_diff_interval(m["hil_successes"], n, m["scratch_successes"], n)
+        m |= {"diff_ci_lo": lo, "diff_ci_hi": hi, "gap_significant": bool(lo > 0 or hi < 0)}
+    else:
+        m |= {"diff_ci_lo": None, "diff_ci_hi": None, "gap_significant": None}
+    return m

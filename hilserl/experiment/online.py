@@ -1,0 +1,213 @@
+"""The online phase: one act/store/update loop that both arms run, and its resumable snapshot.
+
+The arms differ only in what they start from (primed actor and critics, corrections in replay)
+and the scratch arm's random warm-up. Every ``eval_interval`` steps the loop evaluates on the
+validation seeds and snapshots itself, so an interrupted arm resumes bit-identically.
+
+The env is snapshotted through its public interface only: the RNG state the current episode was
+reset from, plus the actions taken since. Resuming resets from that state and replays the
+actions, which is exact for any gymnasium env whose randomness flows through ``np_random`` and
+whose dynamics are deterministic (checked: the replayed observation must match the saved one).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hilserl.config import RunConfig
+from hilserl.evaluate import Evaluator
+from hilserl.experiment.build import check_finite
+from hilserl.experiment.errors import NumericalFault
+from hilserl.experiment.interventions import Intervener
+from hilserl.experiment.snapshot import check_fingerprint, fingerprint
+from hilserl.io import RunFileError, atomic_torch_save, safe_torch_load
+from hilserl.policies import TorchPolicy
+from hilserl.replay import Replay
+from hilserl.sac import SAC
+from hilserl.seeding import seed_sets, stream_seed
+from hilserl.tasks import TaskSpec
+
+
+@dataclass
+class ArmResult:
+    curve: dict = field(
+        default_factory=lambda: {"steps": [], "dist": [], "success_rate": [], "interventions": []}
+    )
+    best_dist: float = float("inf")
+    best_step: int = -1
+    best_actor: dict | None = None
+    online_best_dist: float = float("inf")  # best after step 0: the online policy, never the prior
+    online_best_step: int = -1
+    online_best_actor: dict | None = None
+    final_actor: dict | None = None
+    interventions: int = 0
+    wall: float = 0.0
+
+
+class EpisodeTape:
+    """Where the current episode came from (a seed, or the RNG state before ``reset()``) and the
+    actions taken in it: enough to rebuild the env's state through its public API."""
+
+    def __init__(self, env):
+        self.env = env
+        self.start: dict = {}
+        self.actions: list[np.ndarray] = []
+
+    def reset(self, seed: int | None = None):
+        if seed is not None:
+            self.start = {"seed": int(seed)}
+        else:
+            self.start = {"rng": copy.deepcopy(self.env.unwrapped.np_random.bit_generator.state)}
+        self.actions = []
+        return self.env.reset(seed=seed)
+
+    def step(self, action):
+        self.actions.append(np.array(action, dtype=np.float32))
+        return self.env.step(action)
+
+    def state(self) -> dict:
+        acts = np.stack(self.actions) if self.actions else np.zeros((0, 0), np.float32)
+        return {"start": self.start, "actions": torch.as_tensor(acts)}
+
+    def restore(self, s: dict, expect_obs: np.ndarray) -> None:
+        start = s["start"]
+        if "seed" in start:
+            obs, _ = self.reset(int(start["seed"]))
+        else:
+            self.env.reset(seed=0)  # makes the Generator whose state is set next
+            self.env.unwrapped.np_random.bit_generator.state = start["rng"]
+            obs, _ = self.reset()
+        for a in s["actions"].numpy():
+            obs = self.step(a)[0]
+        if not np.array_equal(obs, expect_obs):
+            raise RunFileError(
+                "cannot resume exactly: replaying the saved episode did not reproduce its "
+                "observation (is the env deterministic under a seed?)"
+            )
+
+
+def train_arm(
+    arm: str,
+    cfg: RunConfig,
+    spec: TaskSpec,
+    sac: SAC,
+    replay: Replay,
+    evaluator: Evaluator,
+    budget: int,
+    learning_starts: int,
+    state_path: Path,
+    hooks,
+) -> ArmResult:
+    """One online arm: act, store, update, and evaluate every ``eval_interval`` steps."""
+    env = spec.make_env(cfg.success_radius)
+    tape = EpisodeTape(env)
+    act_dim = env.action_space.shape[0]
+    rng = np.random.default_rng(stream_seed(cfg.seed, f"{arm}/warmup"))
+    use_iv = cfg.interventions and arm == "hil"
+    expert = spec.make_expert() if use_iv else None
+    intervener = Intervener(cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_dist)
+    res, start = ArmResult(), 0
+    policy = TorchPolicy(sac.actor, sac.gen)
+    t0 = time.perf_counter()
+
+    def evaluate(step: int) -> None:
+        r = evaluator(TorchPolicy(sac.actor))
+        c = res.curve
+        c["steps"].append(step)
+        c["dist"].append(r.mean_dist)
+        c["success_rate"].append(r.success_rate)
+        c["interventions"].append(res.interventions)
+        if r.mean_dist < res.best_dist:  # strict: ties keep the earlier (cheaper) checkpoint
+            res.best_dist, res.best_step = r.mean_dist, step
+            res.best_actor = copy.deepcopy(sac.actor.state_dict())
+        if step > 0 and r.mean_dist < res.online_best_dist:
+            res.online_best_dist, res.online_best_step = r.mean_dist, step
+            res.online_best_actor = copy.deepcopy(sac.actor.state_dict())
+        hooks.on_eval(arm, step, r)
+
+    def save(step: int, obs: np.ndarray, done: bool) -> None:
+        snap = {
+            "fingerprint": fingerprint(cfg),
+            "step": step,
+            "done": done,
+            "obs": torch.as_tensor(obs),
+            "sac": sac.state_dict(),
+            "replay": replay.state_dict(),
+            "env": tape.state(),
+            "rng": rng.bit_generator.state,
+            "intervener": intervener.state(),
+            "result": dataclasses.asdict(res) | {"wall": res.wall + time.perf_counter() - t0},
+        }
+        atomic_torch_save(state_path, snap)
+
+    if cfg.resume and state_path.is_file():
+        snap = safe_torch_load(state_path)
+        check_fingerprint(snap, cfg, state_path)
+        sac.load_state_dict(snap["sac"])
+        replay.load_state_dict(snap["replay"])
+        obs = snap["obs"].numpy()
+        tape.restore(snap["env"], obs)
+        rng.bit_generator.state = snap["rng"]
+        intervener.load(snap["intervener"])
+        res = ArmResult(**snap["result"])
+        start = int(snap["step"])
+        if snap["done"]:
+            env.close()
+            return res
+    else:
+        obs, _ = tape.reset(seed_sets(cfg)["training"].start)
+        evaluate(0)
+        save(0, obs, False)
+
+    corr_frac = 0.5 if cfg.symmetric else None
+    bar = hooks.progress(arm, budget, start)
+    for step in range(start + 1, budget + 1):
+        hooks.check_interrupt()
+        by_expert = use_iv and intervener.should_intervene()
+        if by_expert:
+            action = np.asarray(expert.act(obs), dtype=np.float32)
+            res.interventions += 1
+        elif step <= learning_starts:
+            action = rng.uniform(-1.0, 1.0, act_dim).astype(np.float32)
+        else:
+            action = policy.act(obs[None], deterministic=False)[0]
+            if not np.isfinite(action).all():
+                raise NumericalFault(f"non-finite action in phase {arm} at step {step}")
+        nxt, reward, term, trunc, info = tape.step(action)
+        replay.add(obs, action, reward, nxt, term, trunc)
+        if by_expert:  # HIL-SERL keeps intervention data in both buffers
+            replay.add_corrections(obs, action, reward, nxt, term, trunc)
+        if use_iv:
+            intervener.observe(spec.read_progress(info), spec.read_metric(info), by_expert)
+        obs = nxt
+        if term or trunc:
+            obs, _ = tape.reset()
+            intervener.reset()
+
+        if step > learning_starts:
+            for k in range(cfg.utd):
+                batch = replay.sample(cfg.batch_size, corr_frac)
+                corr_batch = None
+                if cfg.actor_objective == "sac_bc" and replay.n_corr > 0 and k == cfg.utd - 1:
+                    corr_batch = replay.sample_corrections(cfg.batch_size)
+                info_u = sac.update(batch, update_actor=k == cfg.utd - 1, corr_batch=corr_batch)
+        if step % cfg.eval_interval == 0 or step == budget:
+            if step > learning_starts:
+                check_finite(info_u, arm, step)
+            evaluate(step)
+            save(step, obs, False)
+            bar.update(step - bar.n)
+            bar.set_postfix(dist=f"{res.curve['dist'][-1]:.3f}")
+    bar.close()
+    res.final_actor = copy.deepcopy(sac.actor.state_dict())
+    save(budget, obs, True)
+    res.wall += time.perf_counter() - t0
+    env.close()
+    return res

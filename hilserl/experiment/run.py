@@ -1,0 +1,303 @@
+"""``run(RunConfig)``: one seed's experiment as a sequence of phases -- corrections, baselines,
+AWAC prior, the two online arms (scratch possibly in a second process from the start), test-set
+evaluation of every policy, metrics and artefacts."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import multiprocessing as mp
+import os
+import pickle
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import TimeoutError as FuturesTimeout
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from hilserl.config import RunConfig
+from hilserl.evaluate import EvalResult, Evaluator
+from hilserl.experiment.build import Dims, build_prior, make_nets, make_replay, sac_config
+from hilserl.experiment.corrections import collect_corrections
+from hilserl.experiment.errors import Interrupted
+from hilserl.experiment.hooks import Hooks
+from hilserl.experiment.metrics import build_metrics, eval_dict
+from hilserl.experiment.online import ArmResult, train_arm
+from hilserl.experiment.snapshot import (
+    CONFIG,
+    check_fingerprint,
+    clear_for_force,
+    fingerprint,
+    locked,
+    preflight,
+)
+from hilserl.io import atomic_torch_save, atomic_write_json, safe_torch_load
+from hilserl.policies import RandomPolicy, TorchPolicy, actor_checkpoint
+from hilserl.sac import SAC
+from hilserl.seeding import seed_sets, stream_seed, torch_gen
+from hilserl.system import tune_malloc, worker_init
+from hilserl.tasks import TaskSpec
+
+
+def say(msg: str) -> None:
+    """Print a progress line; a closed pipe (``| head``) stops the printing, not the run."""
+    try:
+        print(msg, flush=True)
+    except BrokenPipeError:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
+def run(config: RunConfig, task: TaskSpec | None = None) -> dict:
+    """Run (or resume) one seed's experiment and write its artefacts. Returns metrics.
+
+    ``task`` overrides ``config.env_id``'s lookup: a ``TaskSpec`` built in Python (third-party
+    envs, see ``hilserl.api``)."""
+    spec = task if task is not None else config.task()
+    cfg = config.resolved(spec)
+    cfg.validate()
+    dims = Dims.of(spec)
+    out = Path(cfg.out)
+    with locked(out):
+        preflight(cfg, out)
+        if cfg.force and not cfg.resume:
+            clear_for_force(out)
+        return _locked_run(cfg, spec, dims, out)
+
+
+def _locked_run(cfg: RunConfig, spec: TaskSpec, dims: Dims, out: Path) -> dict:
+    state = out / "state"
+    state.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out / CONFIG, dataclasses.asdict(cfg))
+
+    tune_malloc()
+    torch.set_num_threads(cfg.torch_threads)
+    torch.manual_seed(stream_seed(cfg.seed, "global"))  # nothing should draw from it
+    hooks = Hooks(cfg, out)
+    restore_signals = hooks.install_signals()
+    wall: dict[str, float] = {}
+    t_run = time.perf_counter()
+    try:
+        metrics = _run(cfg, spec, dims, out, state, hooks, wall)
+    except (Interrupted, KeyboardInterrupt):
+        hooks.stop_children()
+        kept = sorted(p.name for p in out.iterdir() if p.is_file() and p.name[0] != ".")
+        raise Interrupted(
+            f"interrupted; kept {', '.join(kept) or 'nothing'} and state in {state}; "
+            f"continue with: hilserl run --out {out} --resume (same flags)"
+        ) from None
+    finally:
+        hooks.stop_children(interrupted=sys.exc_info()[0] is not None)
+        restore_signals()
+        if hooks.rec is not None:
+            hooks.rec.close()
+    # elapsed time of the invocation that finished the run (phases overlap with --parallel-arms)
+    metrics["wall_clock"]["total"] = round(time.perf_counter() - t_run, 3)
+    atomic_write_json(out / "metrics.json", metrics)
+    return metrics
+
+
+def scratch_arm(cfg: RunConfig, spec: TaskSpec, dims: Dims, hooks: Hooks, val) -> ArmResult:
+    """The from-scratch arm: fresh networks, empty replay, random warm-up. Needs neither the
+    corrections nor the prior, so it can run beside them."""
+    actor, critic = make_nets(cfg, dims, "scratch/init")
+    gen = torch_gen(cfg.seed, "scratch/sample", cfg.device)
+    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), gen)
+    replay = make_replay(cfg, dims, "scratch", None, cfg.scratch_steps)
+    path = Path(cfg.out) / "state" / "scratch.pt"
+    return train_arm(
+        "scratch", cfg, spec, sac, replay, val, cfg.scratch_steps, cfg.learning_starts, path, hooks
+    )
+
+
+def _scratch_worker(cfg_dict: dict, spec: TaskSpec) -> ArmResult:
+    """Child-process entry of ``--parallel-arms``: same config, same streams, same numbers."""
+    cfg = RunConfig(**cfg_dict)
+    tune_malloc()
+    torch.set_num_threads(cfg.torch_threads)
+    hooks = Hooks(dataclasses.replace(cfg, quiet=True, rerun=False), Path(cfg.out))
+    restore_signals = hooks.install_signals()
+    try:
+        val = Evaluator(spec, seed_sets(cfg)["validation"], cfg.success_radius)
+        return scratch_arm(cfg, spec, Dims.of(spec), hooks, val)
+    finally:  # an idle worker must die of the SIGTERM that stops its pool
+        restore_signals()
+
+
+def _wait(job, hooks: Hooks):
+    """The scratch arm's result, while still answering SIGINT/SIGTERM."""
+    while True:
+        try:
+            return job.result(timeout=0.2)
+        except FuturesTimeout:
+            hooks.check_interrupt()
+
+
+def _corrections(cfg: RunConfig, spec: TaskSpec, seeds) -> dict:
+    """The task expert's episodes on the correction seeds, or a Minari dataset's episodes."""
+    if not cfg.corrections_from:
+        return collect_corrections(spec, seeds["corrections"], cfg.success_radius)
+    from hilserl.minari_io import load_corrections
+
+    root = cfg.minari_root or None
+    return load_corrections(cfg.corrections_from, spec, cfg.corr_episodes, root)
+
+
+def _picklable(obj) -> bool:
+    try:
+        pickle.dumps(obj)
+    except Exception:  # a lambda or a local function in a spec made at run time
+        return False
+    return True
+
+
+def _prior(cfg, dims, corr, out: Path, state: Path, hooks: Hooks, wall: dict):
+    """The AWAC prior, trained or (on --resume) loaded from its saved state."""
+    t = time.perf_counter()
+    prior_path = state / "prior.pt"
+    if cfg.resume and prior_path.is_file():
+        actor, critic = make_nets(cfg, dims, "prior/init")
+        snap = safe_torch_load(prior_path)
+        check_fingerprint(snap, cfg, prior_path)
+        actor.load_state_dict(snap["actor"])
+        critic.load_state_dict(snap["critic"])
+        critic_target = copy.deepcopy(critic)
+        critic_target.load_state_dict(snap["critic_target"])
+        wall["prior"] = float(snap["wall"])
+        return actor, critic, critic_target, snap["history"]
+    bar = hooks.progress("prior", cfg.prior_steps)
+
+    def on_step(step: int, info: dict) -> None:
+        hooks.check_interrupt()
+        hooks.on_prior(step, info)
+        bar.update(step - bar.n)
+
+    actor, critic, critic_target, hist = build_prior(cfg, dims, corr, on_step)
+    bar.close()
+    wall["prior"] = time.perf_counter() - t
+    nets = {"actor": actor, "critic": critic, "critic_target": critic_target}
+    snap = {k: v.state_dict() for k, v in nets.items()} | {"history": hist, "wall": wall["prior"]}
+    snap["fingerprint"] = fingerprint(cfg)
+    atomic_torch_save(prior_path, snap)
+    return actor, critic, critic_target, hist
+
+
+def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, wall) -> dict:
+    seeds = seed_sets(cfg)
+    scratch_job = None
+    if cfg.parallel_arms and "scratch" in cfg.arm_list() and _picklable(spec):
+        # a second process from the start: it shares nothing with corrections -> prior -> HIL
+        pool = ProcessPoolExecutor(
+            max_workers=1,
+            mp_context=mp.get_context("spawn"),
+            initializer=worker_init,
+            initargs=(os.getpid(),),
+        )
+        hooks.children.append(pool)
+        scratch_job = pool.submit(_scratch_worker, dataclasses.asdict(cfg), spec)
+    # -- corrections
+    t = time.perf_counter()
+    corr_path = out / "corrections.pt"
+    if cfg.resume and corr_path.is_file():
+        corr = safe_torch_load(corr_path)
+        check_fingerprint(corr, cfg, corr_path)
+        corr.pop("fingerprint")
+    else:
+        corr = _corrections(cfg, spec, seeds)
+        atomic_torch_save(corr_path, corr | {"fingerprint": fingerprint(cfg)})
+    wall["corrections"] = time.perf_counter() - t
+    say(
+        f"corrections: {cfg.corr_episodes} episodes, {corr['obs'].shape[0]} transitions, expert "
+        f"return {float(corr['episode_return'].mean()):.3f}, final "
+        f"{spec.metric if isinstance(spec.metric, str) else 'metric'} "
+        f"{float(corr['final_dist'].mean()):.4f}"
+    )
+    val = Evaluator(spec, seeds["validation"], cfg.success_radius)
+    test = Evaluator(spec, seeds["test"], cfg.success_radius)
+    t = time.perf_counter()
+    random_val = val(RandomPolicy(dims.act_dim, stream_seed(cfg.seed, "random-eval")))
+    expert_val = val(spec.make_expert())
+    wall["eval_baselines"] = time.perf_counter() - t
+
+    # -- AWAC prior
+    actor, critic, critic_target, prior_hist = _prior(cfg, dims, corr, out, state, hooks, wall)
+    atomic_torch_save(out / "prior_actor.pt", actor_checkpoint(actor, cfg))
+    prior_val = val(TorchPolicy(actor))
+    prior_test = test(TorchPolicy(actor))
+    say(
+        f"prior: eval {prior_val.mean_dist:.4f}, test success {prior_test.successes}/"
+        f"{prior_test.n} (AWAC, {cfg.prior_steps} steps, {wall['prior']:.1f} s)"
+    )
+
+    # -- the two online arms, one loop (train_arm); scratch may already be running beside us
+    results: dict[str, ArmResult] = {}
+    if "hil" in cfg.arm_list():  # primed actor and critics; corrections pre-loaded; no warm-up
+        a, c, ct = copy.deepcopy(actor), copy.deepcopy(critic), copy.deepcopy(critic_target)
+        sac = SAC(a, c, ct, sac_config(cfg), torch_gen(cfg.seed, "hil/sample", cfg.device))
+        extra = cfg.hil_steps if cfg.interventions else 0
+        replay = make_replay(cfg, dims, "hil", corr, cfg.hil_steps, extra)
+        results["hil"] = train_arm(
+            "hil", cfg, spec, sac, replay, val, cfg.hil_steps, 0, state / "hil.pt", hooks
+        )
+    if "scratch" in cfg.arm_list():
+        if scratch_job is None:
+            results["scratch"] = scratch_arm(cfg, spec, dims, hooks, val)
+        else:
+            results["scratch"] = _wait(scratch_job, hooks)
+            curve = results["scratch"].curve
+            for s, d, sr in zip(curve["steps"], curve["dist"], curve["success_rate"], strict=True):
+                hooks.on_eval("scratch", s, EvalResult(np.array([d]), np.zeros(1), 1.0), sr)
+    for arm, r in results.items():
+        wall[arm] = r.wall
+
+    # -- test-set evaluation of each arm's best, final and best-online policy
+    t = time.perf_counter()
+    tests: dict[str, dict] = {"prior": eval_dict(prior_test)}
+    budgets = {"hil": cfg.hil_steps, "scratch": cfg.scratch_steps}
+    for arm, r in results.items():
+        for which, sd in (("best", r.best_actor), ("final", r.final_actor),
+                          ("online", r.online_best_actor)):  # fmt: skip
+            pol, _ = make_nets(cfg, dims, "eval/shell")
+            pol.load_state_dict(sd)
+            tests[f"{arm}_{which}"] = eval_dict(test(TorchPolicy(pol)))
+            if which != "online":
+                step = r.best_step if which == "best" else budgets[arm]
+                name = f"{arm}_actor.pt" if which == "best" else f"{arm}_final_actor.pt"
+                atomic_torch_save(out / name, actor_checkpoint(pol, cfg, {"online_step": step}))
+    wall["final_eval"] = time.perf_counter() - t
+    val.close()
+    test.close()
+
+    m = build_metrics(
+        cfg, corr, prior_val, random_val, expert_val, results, tests, wall, prior_hist
+    )
+    m["task"] = spec.name
+    _artefacts(cfg, spec, m, results, tests, hooks, out, seeds)
+    return m
+
+
+def _artefacts(cfg, spec, m, results, tests, hooks, out: Path, seeds) -> None:
+    """The extras beside metrics: recording, curve figure, video."""
+    if hooks.rec is not None:
+        rates = {"prior": tests["prior"]["success_rate"]}
+        rates |= {arm: tests[f"{arm}_best"]["success_rate"] for arm in results}
+        hooks.rec.log_final(rates)
+        dims = Dims.of(spec)
+        for arm in results:
+            pol, _ = make_nets(cfg, dims, "eval/shell")
+            pol.load_state_dict(results[arm].best_actor)
+            env = spec.make_env(cfg.success_radius)
+            hooks.rec.log_rollout(arm, env, TorchPolicy(pol), seeds["test"].start)
+            env.close()
+    from hilserl.report import write_run_curve
+
+    write_run_curve(m, out / "curve.png")
+    if cfg.video:
+        from hilserl.policies import load_policy
+        from hilserl.render import render_rollouts
+
+        pols = {n: load_policy(n, out) for n in results}
+        render_rollouts(pols, list(seeds["test"])[:3], out / "video.mp4", spec=spec)

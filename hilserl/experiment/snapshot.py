@@ -1,0 +1,102 @@
+"""The run directory: its layout, the lock that keeps one process in it, the preflight that
+refuses to clobber or mix runs, and the config fingerprint every state file carries.
+
+A run folder always holds one run. ``metrics.json`` is written last, so a folder without it is
+unfinished, and every reader treats it so; ``--force`` first removes the old ``metrics.json``,
+then every other artefact of the old run, before the new ``config.json`` is written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import fcntl
+import hashlib
+import json
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+from hilserl.config import RunConfig
+from hilserl.io import RunFileError, read_json
+
+CONFIG, METRICS, STATE, LOCK = "config.json", "metrics.json", "state", ".lock"
+# files a run writes besides config.json and metrics.json (a --force run removes them first)
+ARTEFACTS = (
+    "corrections.pt", "prior_actor.pt", "hil_actor.pt", "scratch_actor.pt",
+    "hil_final_actor.pt", "scratch_final_actor.pt", "curve.png", "video.mp4", "serl.rrd",
+)  # fmt: skip
+# flags that may differ between a run and its --resume: they change nothing computed
+RESUME_FREE = frozenset({"resume", "force", "quiet", "video", "rerun", "out", "parallel_arms"})
+
+
+def computed(cfg: RunConfig) -> dict:
+    """The part of a config that determines the numbers."""
+    return {k: v for k, v in dataclasses.asdict(cfg).items() if k not in RESUME_FREE}
+
+
+def fingerprint(cfg: RunConfig) -> str:
+    blob = json.dumps(computed(cfg), sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def check_fingerprint(snap: dict, cfg: RunConfig, path: Path) -> None:
+    got = snap.get("fingerprint") if isinstance(snap, dict) else None
+    if got != fingerprint(cfg):
+        raise RunFileError(
+            f"{path} belongs to another run's settings (fingerprint {got} != "
+            f"{fingerprint(cfg)}); rerun with --force instead of --resume"
+        )
+
+
+def config_diff(old: dict, cfg: RunConfig) -> list[str]:
+    new = computed(cfg)
+    keys = (set(old) | set(new)) - RESUME_FREE
+    return sorted(k for k in keys if old.get(k, "<absent>") != new.get(k, "<absent>"))
+
+
+@contextlib.contextmanager
+def locked(folder: Path, what: str = "run") -> Iterator[None]:
+    """An exclusive, non-blocking lock on ``folder`` (released when the process dies)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    fd = os.open(folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RunFileError(
+                f"another hilserl {what} is using {folder}; wait for it or use another --out"
+            ) from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def preflight(cfg: RunConfig, out: Path) -> None:
+    """Refuse to clobber a finished run, to start over an unfinished one, or to resume into a
+    different one. Call with the folder locked, before writing anything."""
+    finished = (out / METRICS).exists()
+    started = (out / CONFIG).exists() or (out / STATE).exists()
+    if finished and not cfg.force:
+        raise FileExistsError(f"{out} holds a finished run; pass --force to overwrite it")
+    if cfg.resume:
+        if not (out / CONFIG).is_file():
+            raise RunFileError(f"nothing to resume in {out} (no config.json)")
+        diff = config_diff(read_json(out / CONFIG), cfg)
+        if diff:
+            raise ValueError(
+                f"--resume with settings that differ from the run's: {', '.join(diff)}"
+            )
+    elif started and not cfg.force:
+        raise FileExistsError(f"{out} holds an unfinished run; pass --resume or --force")
+
+
+def clear_for_force(out: Path) -> None:
+    """Make the folder empty of the old run: metrics.json first (the folder is then unfinished
+    for every reader), then the other artefacts and the state."""
+    (out / METRICS).unlink(missing_ok=True)
+    for name in ARTEFACTS:
+        (out / name).unlink(missing_ok=True)
+    for p in (out / STATE).glob("*.pt"):
+        p.unlink()
+    (out / CONFIG).unlink(missing_ok=True)

@@ -1,0 +1,49 @@
+"""Writing reports: ``eval/`` builds the tables and figures from saved runs, this writes them
+(through the project's one atomic writer), so ``eval/`` only ever reads."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable
+from pathlib import Path
+
+from eval.ledger import build_ledger, to_csv, to_json, to_markdown, to_terminal
+from eval.runs import find_runs, load_run
+from hilserl.io import atomic_write_bytes, atomic_write_text
+
+
+def save_figure(fig, path: str | os.PathLike) -> Path:
+    from eval.plots import png_bytes  # matplotlib only when a figure is drawn
+
+    return atomic_write_bytes(path, png_bytes(fig))
+
+
+def write_run_curve(metrics: dict, path: str | os.PathLike) -> Path:
+    from eval.plots import run_curve
+
+    return save_figure(run_curve(metrics), path)
+
+
+def write_report(
+    run_dirs: Iterable[str | os.PathLike], out_dir: str | os.PathLike
+) -> dict[str, Path]:
+    """Ledger as ledger.{txt,md,csv,json} plus curves.png in ``out_dir``. Runs without a
+    metrics.json yet are listed as not counted; a malformed metrics.json is an error."""
+    from eval.plots import multi_seed_curves
+
+    runs, unfinished = [], []
+    for path in find_runs(run_dirs, include_unfinished=True):
+        try:
+            runs.append(load_run(path))
+        except FileNotFoundError as err:
+            unfinished.append(str(err))
+    if not runs:
+        raise ValueError("no finished runs found" + "".join(f"\n  {u}" for u in unfinished))
+    ledger = {**build_ledger(runs), "unfinished": unfinished}
+    out_dir = Path(out_dir)
+    renderers = {"txt": to_terminal, "md": to_markdown, "csv": to_csv, "json": to_json}
+    paths = {
+        ext: atomic_write_text(out_dir / f"ledger.{ext}", r(ledger)) for ext, r in renderers.items()
+    }
+    paths["png"] = save_figure(multi_seed_curves(runs), out_dir / "curves.png")
+    return paths

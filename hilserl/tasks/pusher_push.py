@@ -1,0 +1,314 @@
+"""pusher_push: the 2-link arm must push a puck onto a goal disc.
+
+A gymnasium ``MujocoEnv`` over ``assets/pusher_push.xml``: the shared arm mounted one layer above
+the puck, its fingertip a pin down to the puck's layer, so the fingertip-puck pair is the only
+contact. Physics queries (fingertip, puck, goal) are kept apart from the task (reset, observe,
+reward), as in dm_control's suite.
+
+Observation (float32, 18): ``cos q (2), sin q (2), qvel (2), fingertip xy, puck xy, puck velocity
+xy, goal xy, puck - fingertip, goal - puck``.
+
+Action (float32, 2): shoulder and elbow motor commands in [-1, 1] (gear 200).
+
+Reward, ``reward_type="dense"`` (Gymnasium's Pusher): ``reward_dist = -1.0 |puck - goal|``,
+``reward_near = -0.5 |fingertip - puck|``, ``reward_ctrl = -0.1 |a|^2``. ``"sparse"``:
+``reward_success = 1`` on a step that ends with the puck within ``success_radius`` of the goal,
+else 0 (gym-hil's default). Either way every ``info`` key starting ``reward_`` is a term of the
+reward returned and they sum to it; ``info["dense_reward"]`` is the dense reward in both modes,
+so runs with different reward types can be compared on one scale.
+
+``info["distance"]`` is the puck-goal distance, the graded metric. ``info["progress_cost"] =
+|puck - goal| + 0.5 |fingertip - puck|`` (the dense reward's first two terms, negated) is the
+progress signal for an intervener: the puck-goal distance alone stays flat through the whole
+approach (20-40 steps, even under the expert), so a stall rule on it misfires (SPEC.md).
+
+Episodes: gymnasium's ``TimeLimit`` (registered with ``max_episode_steps = 100``, 2 s) truncates.
+The env terminates only (a) on success, when ``terminate_on_success`` (HIL-SERL's choice), and
+(b) when the puck is knocked out of reach (> 0.20 m from the shoulder, where the fingertip can
+no longer get behind it): unrecoverable, so, as gym-hil does for an object out of bounds, the
+episode ends as a failure (``info["out_of_reach"]``) instead of wasting the rest of it. A puck
+resting inside the success disc is never out of reach.
+
+**Why that termination carries a penalty.** The dense reward is negative on every step, so ending
+an episode early would be a *gain*: knocking the puck away would stop the stream of costs. In
+dense mode the terminating step therefore adds ``reward_out_of_reach = (horizon - t) *
+(reward_dist + reward_near)``, the return the agent would have collected staying stuck there
+until the time limit, so knocking the puck away is never cheaper than leaving it (sparse mode:
+the term is 0, termination forfeits the chance of success, which is penalty enough). For this
+alone the env counts its steps since reset, in the public attribute ``t`` (a resume can read it);
+``horizon`` must match the registered ``max_episode_steps``, which the env never enforces.
+"""
+
+from __future__ import annotations
+
+import os
+
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
+
+from hilserl.tasks.arm2link import REACH, Arm2LinkEnv, resolve_model
+from hilserl.tasks.spec import Budgets, TaskSpec
+
+ENV_ID = "hilserl/PusherPush-v0"
+TIMESTEP = 0.005  # MuJoCo integrator step (s), from the MJCF: 1.4 mm worst expert penetration
+FRAME_SKIP = 4  # physics steps per control step
+CONTROL_DT = TIMESTEP * FRAME_SKIP  # 0.02 s, as pusher_reach
+# the expert's median time to success is 50 steps; at 50 steps it succeeds only 53-65 % (SPEC.md)
+MAX_EPISODE_STEPS = 100
+SUCCESS_RADIUS = 0.05  # the field's standard (FetchPush, panda-gym, Meta-World push)
+REWARD_TYPES = ("dense", "sparse")
+DIST_WEIGHT = 1.0  # Gymnasium Pusher's reward_dist_weight
+NEAR_WEIGHT = 0.5  # Gymnasium Pusher's reward_near_weight
+CTRL_COST_WEIGHT = 0.1  # Gymnasium Pusher's reward_control_weight
+PUCK_RADIUS = 0.02  # from the MJCF; tests check it
+FINGERTIP_RADIUS = 0.01
+# Layout (m from the shoulder). The puck's annulus keeps the contact point behind it reachable
+# in every direction; the push line's clearance keeps it off the IK's near-singular centre.
+PUCK_MIN_RADIUS, PUCK_MAX_RADIUS = 0.07, 0.16
+GOAL_MIN_RADIUS, GOAL_MAX_RADIUS = 0.07, 0.17
+PUSH_MIN_DISTANCE, PUSH_MAX_DISTANCE = 0.06, 0.15  # puck-goal at reset (mean ~0.106)
+LINE_CLEARANCE = 0.05  # straight puck->goal segment at least this far from the shoulder
+OUT_OF_REACH_RADIUS = 0.20  # puck farther than this from the shoulder: episode ends (failure)
+MAX_LAYOUT_DRAWS = 10_000  # rejection sampling gives up: the layout settings are infeasible
+INIT_QPOS_NOISE = 0.1  # arm start pose noise (rad), as pusher_reach
+INIT_QVEL_NOISE = 0.005
+
+OBS_DIM = 18
+# Typical magnitude of each observation component; the networks divide by it (see pusher_reach:
+# unscaled joint velocities of +-15 rad/s swamp 0.1 m positions in the first layer). The puck's
+# velocity reaches ~0.4 m/s under the expert's pushes and more when struck. A fixed constant,
+# not data statistics, so every arm of an experiment sees the same.
+OBS_SCALE = (1.0, 1.0, 1.0, 1.0, 4.0, 4.0) + (0.1,) * 4 + (0.5, 0.5) + (0.1,) * 6
+
+
+def _observation_space() -> spaces.Box:
+    # finite where physics bounds it: the fingertip lies in the reach disk and the goal in its
+    # annulus; the puck's slides are unlimited and the joint velocities are not capped
+    inf, r, g = np.inf, REACH, GOAL_MAX_RADIUS
+    low = [-1.0] * 4 + [-inf] * 2 + [-r, -r] + [-inf] * 4 + [-g, -g] + [-inf] * 4
+    low = np.array(low, dtype=np.float32)
+    return spaces.Box(low=low, high=-low, dtype=np.float32)
+
+
+class PusherPushEnv(Arm2LinkEnv):
+    """The pusher_push task. Every setting is a keyword argument.
+
+    ``horizon`` is the episode length the out-of-reach penalty counts down from; keep it equal
+    to the ``max_episode_steps`` the env is made with (the env itself never truncates).
+    """
+
+    def __init__(
+        self,
+        model_path: str | os.PathLike | None = None,
+        reward_type: str = "dense",
+        terminate_on_success: bool = False,
+        success_radius: float = SUCCESS_RADIUS,
+        dist_weight: float = DIST_WEIGHT,
+        near_weight: float = NEAR_WEIGHT,
+        ctrl_cost_weight: float = CTRL_COST_WEIGHT,
+        puck_min_radius: float = PUCK_MIN_RADIUS,
+        puck_max_radius: float = PUCK_MAX_RADIUS,
+        goal_min_radius: float = GOAL_MIN_RADIUS,
+        goal_max_radius: float = GOAL_MAX_RADIUS,
+        push_min_distance: float = PUSH_MIN_DISTANCE,
+        push_max_distance: float = PUSH_MAX_DISTANCE,
+        line_clearance: float = LINE_CLEARANCE,
+        out_of_reach_radius: float = OUT_OF_REACH_RADIUS,
+        horizon: int = MAX_EPISODE_STEPS,
+        init_qpos_noise: float = INIT_QPOS_NOISE,
+        init_qvel_noise: float = INIT_QVEL_NOISE,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 480,
+        camera_name: str = "top",
+    ):
+        if reward_type not in REWARD_TYPES:
+            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        if not 0 < success_radius < push_min_distance:
+            # a puck starting inside the success disc would be an episode solved at reset
+            raise ValueError("need 0 < success_radius < push_min_distance")
+        if not (
+            0 < puck_min_radius < puck_max_radius < out_of_reach_radius
+            and 0 < goal_min_radius < goal_max_radius <= REACH
+            and push_min_distance < push_max_distance
+            and 0 <= line_clearance < min(puck_min_radius, goal_min_radius)
+        ):
+            raise ValueError("inconsistent layout: check the radii, distances and clearance")
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        path = resolve_model(model_path, "pusher_push.xml")
+        self.reward_type = reward_type
+        self.terminate_on_success = bool(terminate_on_success)
+        self.success_radius = float(success_radius)
+        self.dist_weight, self.near_weight = float(dist_weight), float(near_weight)
+        self.ctrl_cost_weight = float(ctrl_cost_weight)
+        self.puck_radii = (float(puck_min_radius), float(puck_max_radius))
+        self.goal_radii = (float(goal_min_radius), float(goal_max_radius))
+        self.push_distances = (float(push_min_distance), float(push_max_distance))
+        self.line_clearance = float(line_clearance)
+        self.out_of_reach_radius = float(out_of_reach_radius)
+        self.horizon = int(horizon)
+        self.init_qpos_noise, self.init_qvel_noise = float(init_qpos_noise), float(init_qvel_noise)
+        MujocoEnv.__init__(
+            self,
+            path,
+            FRAME_SKIP,
+            observation_space=_observation_space(),
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera_name=camera_name,
+        )
+        self._init_arm()
+        self._init_task(path)
+        self.t = 0  # control steps since reset; read only by the out-of-reach penalty
+
+    def _init_task(self, path: str) -> None:
+        m, obj = self.model, mujoco.mjtObj
+        joints = [mujoco.mj_name2id(m, obj.mjOBJ_JOINT, j) for j in ("puck_x", "puck_y")]
+        self._puck = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "puck")
+        goal = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "goal")
+        if min(*joints, self._puck, goal) < 0 or m.body_mocapid[goal] < 0:
+            raise ValueError(f"{path} is not a pusher_push model (needs puck_x/y slides, a goal)")
+        if not np.array_equal(m.jnt_axis[joints], np.eye(3)[:2]):
+            # the observation reads the slides' velocities as the puck's world-frame velocity
+            raise ValueError(f"{path}: the puck's slides must be along world x and y")
+        self._puck_qpos = [int(m.jnt_qposadr[j]) for j in joints]
+        self._puck_dof = [int(m.jnt_dofadr[j]) for j in joints]
+        self._mocap = int(m.body_mocapid[goal])
+        zone = mujoco.mj_name2id(m, obj.mjOBJ_GEOM, "success_zone")
+        if zone >= 0:
+            m.geom_size[zone, 0] = self.success_radius
+
+    # ---- physics queries -------------------------------------------------------------------
+    def puck(self) -> np.ndarray:
+        return self.data.xpos[self._puck, :2].copy()
+
+    def puck_velocity(self) -> np.ndarray:
+        return self.data.qvel[self._puck_dof].copy()
+
+    def goal(self) -> np.ndarray:
+        return self.data.mocap_pos[self._mocap, :2].copy()
+
+    def distance(self) -> float:
+        """Puck-goal distance: the graded metric."""
+        return float(np.linalg.norm(self.puck() - self.goal()))
+
+    def tip_to_puck(self) -> float:
+        return float(np.linalg.norm(self.puck() - self.fingertip()))
+
+    # ---- task ------------------------------------------------------------------------------
+    def _annulus(self, radii: tuple[float, float]) -> np.ndarray:
+        # uniform over the annulus' area: r = sqrt(U(r_min^2, r_max^2))
+        r = np.sqrt(self.np_random.uniform(radii[0] ** 2, radii[1] ** 2))
+        phi = self.np_random.uniform(-np.pi, np.pi)
+        return np.array([r * np.cos(phi), r * np.sin(phi)])
+
+    def _layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """Puck and goal by rejection sampling (about 1 in 3.4 draws is kept by default)."""
+        for _ in range(MAX_LAYOUT_DRAWS):
+            puck, goal = self._annulus(self.puck_radii), self._annulus(self.goal_radii)
+            d = np.linalg.norm(goal - puck)
+            if not self.push_distances[0] <= d <= self.push_distances[1]:
+                continue
+            # the shoulder's distance to the segment puck -> goal
+            s = np.clip(-puck @ (goal - puck) / d**2, 0.0, 1.0)
+            if np.linalg.norm(puck + s * (goal - puck)) >= self.line_clearance:
+                return puck, goal
+        raise ValueError("the layout settings admit (almost) no puck-goal layout")
+
+    def reset_model(self) -> np.ndarray:
+        puck, goal = self._layout()
+        self.data.mocap_pos[self._mocap, :2] = goal
+        rng, n_arm = self.np_random, len(self._arm_qpos)
+        qpos, qvel = self.init_qpos.copy(), self.init_qvel.copy()
+        qpos[self._arm_qpos] += rng.uniform(-self.init_qpos_noise, self.init_qpos_noise, n_arm)
+        qvel[self._arm_dof] += rng.uniform(-self.init_qvel_noise, self.init_qvel_noise, n_arm)
+        # slide coordinates are offsets from the puck body's position in the model
+        qpos[self._puck_qpos] = puck - self.model.body_pos[self._puck, :2]
+        qvel[self._puck_dof] = 0.0
+        self.set_state(qpos, qvel)
+        self.t = 0
+        return self._get_obs()
+
+    def _get_obs(self) -> np.ndarray:
+        q, tip, puck, goal = self.arm_q(), self.fingertip(), self.puck(), self.goal()
+        parts = [np.cos(q), np.sin(q), self.arm_qvel(), tip, puck, self.puck_velocity(), goal]
+        return np.concatenate(parts + [puck - tip, goal - puck]).astype(np.float32)
+
+    def _metrics(self) -> dict:
+        d, near = self.distance(), self.tip_to_puck()
+        return {
+            "distance": d,
+            "is_success": d < self.success_radius,
+            "tip_to_puck": near,
+            # fixed weights, not the reward's: an intervener's signal should not move with them
+            "progress_cost": d + NEAR_WEIGHT / DIST_WEIGHT * near,
+        }
+
+    def _get_reset_info(self) -> dict:
+        return self._metrics()
+
+    def step(self, action):
+        a = self.check_action(action)
+        self.do_simulation(a, self.frame_skip)
+        self.t += 1
+        info = self._metrics()
+        success = info["is_success"]
+        out = not success and float(np.linalg.norm(self.puck())) > self.out_of_reach_radius
+        reward_dist = -self.dist_weight * info["distance"]
+        reward_near = -self.near_weight * info["tip_to_puck"]
+        reward_ctrl = -self.ctrl_cost_weight * float(a @ a)
+        dense = reward_dist + reward_near + reward_ctrl
+        if self.reward_type == "dense":
+            # the return of staying stuck until the time limit: see the module docstring
+            remaining = max(self.horizon - self.t, 0)
+            terms = {
+                "reward_dist": reward_dist,
+                "reward_near": reward_near,
+                "reward_ctrl": reward_ctrl,
+                "reward_out_of_reach": remaining * (reward_dist + reward_near) if out else 0.0,
+            }
+        else:
+            terms = {"reward_success": float(success), "reward_out_of_reach": 0.0}
+        info |= terms | {"dense_reward": dense, "out_of_reach": out}
+        terminated = out or (self.terminate_on_success and success)
+        return self._get_obs(), float(sum(terms.values())), terminated, False, info
+
+
+# Samples-to-threshold line: eval mean final puck-goal distance below the success radius, which
+# only a policy that succeeds on most episodes reaches. Chosen before any online run, from the
+# calibration alone: random 0.13 m, the clone of 60 expert episodes 0.08-0.095 m (it does not
+# clear it), the expert 0.002 m.
+THRESHOLD = 0.05
+_PUSH = {
+    "entry_point": "hilserl.tasks.pusher_push:PusherPushEnv",
+    "max_episode_steps": MAX_EPISODE_STEPS,
+    "expert": "scripted_expert.push:PushExpert",
+    "threshold": THRESHOLD,
+    "success_radius": SUCCESS_RADIUS,
+    "metric": "distance",
+    "progress": "progress_cost",  # the puck-goal distance alone is flat through the approach
+    "obs_scale": OBS_SCALE,
+    # 20,000 online samples per arm: the budget the online issue sets for push
+    "budgets": Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000),
+    # `benchmarks/push_calibration.py`; `hilserl tasks --measure N` re-measures (tested)
+    "calibration": {"random_final": 0.1298, "expert_final": 0.0021, "bc60_success": 0.31},
+}
+SPEC = TaskSpec(
+    name="pusher_push",
+    env_id=ENV_ID,
+    kwargs={"reward_type": "dense"},
+    description="push a puck onto a goal; dense reward (Gymnasium Pusher's terms)",
+    **_PUSH,
+)
+# HIL-SERL's setting: reward 1 on success, the episode ends there (as gym-hil's sim tasks)
+SPARSE_SPEC = TaskSpec(
+    name="pusher_push_sparse",
+    env_id="hilserl/PusherPushSparse-v0",
+    kwargs={"reward_type": "sparse", "terminate_on_success": True},
+    description="pusher_push with sparse reward, terminating on success",
+    **_PUSH,
+)
