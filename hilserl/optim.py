@@ -35,6 +35,11 @@ class FlatAdam:
             p.grad = self.grad[off : off + k].view_as(p)
             off += k
         self.params = params
+        self._slices = []
+        off = 0
+        for p in params:
+            self._slices.append((off, off + p.numel()))
+            off += p.numel()
         self.lr, self.betas, self.eps = lr, betas, eps
         self.m = torch.zeros_like(self.flat)
         self.v = torch.zeros_like(self.flat)
@@ -44,7 +49,22 @@ class FlatAdam:
         self.grad.zero_()
 
     @torch.no_grad()
+    def _reattach(self) -> None:
+        """``module.zero_grad()`` (set_to_none) detaches ``.grad`` from the flat buffer, after
+        which autograd writes fresh tensors the step would never see; copy them back in."""
+        for p, (lo, hi) in zip(self.params, self._slices, strict=True):
+            view = self.grad[lo:hi]
+            if p.grad is None:
+                view.zero_()
+            elif p.grad.data_ptr() != view.data_ptr():
+                view.copy_(p.grad.reshape(-1))
+            else:
+                continue
+            p.grad = view.view_as(p)
+
+    @torch.no_grad()
     def step(self) -> None:
+        self._reattach()
         self.t += 1
         b1, b2 = self.betas
         self.m.lerp_(self.grad, 1 - b1)

@@ -286,3 +286,66 @@ def test_sigint_to_a_sweeps_group_never_deadlocks(tmp_path, attempt):
 @pytest.mark.parametrize("attempt", range(12))
 def test_sigint_to_a_sweeps_group_never_deadlocks_many_times(tmp_path, attempt):
     test_sigint_to_a_sweeps_group_never_deadlocks(tmp_path, attempt % 6)
+
+
+def _unfinished_copy(finished: Path, dst: Path) -> Path:
+    shutil.copytree(finished, dst)
+    (dst / "metrics.json").unlink()
+    return dst
+
+
+@pytest.mark.parametrize(
+    "file,damage,needle",
+    [
+        ("state/hil.pt", lambda s: s.pop("sac"), "is damaged"),
+        ("state/hil.pt", lambda s: s["sac"]["actor"].__setitem__(
+            "mean.weight", s["sac"]["actor"]["mean.weight"] * float("nan")), "non-finite"),
+        ("state/prior.pt", lambda s: s.pop("critic"), "is damaged"),
+        ("corrections.pt", lambda s: s.pop("episode_return"), "lacks episode_return"),
+    ],
+    ids=["state-missing-key", "state-nan-weights", "prior-missing-key", "corrections-no-return"],
+)  # fmt: skip
+def test_damaged_run_files_are_one_line_naming_the_file(finished, tmp_path, file, damage, needle):
+    out = _unfinished_copy(finished, tmp_path / "r")
+    snap = torch.load(out / file, weights_only=True)
+    damage(snap)
+    torch.save(snap, out / file)
+    p = cli("run", "--smoke", "--quiet", "--out", out, "--resume")
+    one_line_error(p, 2, needle)
+    assert file.split("/")[-1] in p.stderr
+
+
+def test_a_failing_video_keeps_the_results(tmp_path):
+    out = tmp_path / "v"
+    env = dict(os.environ, MUJOCO_GL="bogus")
+    p = subprocess.run([*CLI, "run", "--smoke", "--quiet", "--out", str(out), "--video"],
+                       capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+    one_line_error(p, 2, "cannot render")
+    assert (out / "metrics.json").is_file() and not (out / "video.mp4").exists()
+
+
+def test_piping_into_head_keeps_training(tmp_path):
+    out = tmp_path / "p"
+    cmd = f"{sys.executable} -m hilserl.cli run --smoke --quiet --out {out} | head -1"
+    p = subprocess.run(["bash", "-o", "pipefail", "-c", cmd], capture_output=True, text=True,
+                       timeout=300)  # fmt: skip
+    assert "Traceback" not in p.stderr and "Broken pipe" not in p.stderr, p.stderr
+    assert p.returncode == 0 and len(p.stdout.splitlines()) == 1
+    assert (out / "metrics.json").is_file()
+
+
+def test_sigterm_to_render_leaves_no_temp_file(tmp_path):
+    out = tmp_path / "v.mp4"
+    proc = subprocess.Popen(
+        [*CLI, "render", "--policy", "expert", "--episodes", "200", "--out", str(out)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 60
+    while not list(tmp_path.glob(".v.mp4.*")) and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(timeout=60)
+    assert proc.returncode == 130, proc.stderr.read()
+    assert list(tmp_path.iterdir()) == []

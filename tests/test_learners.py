@@ -215,3 +215,38 @@ def test_sac_update_fits_a_fixed_batch_and_auto_alpha_moves():
         info = sac.update(b)
     assert info["losses/critic"].item() < 0.2 * first
     assert not math.isclose(sac.alpha.item(), 0.1)
+
+
+@pytest.mark.parametrize("log_std, rises", [(-3.0, True), (0.0, False)])
+def test_auto_alpha_moves_towards_the_target_entropy(log_std, rises):
+    # log-std -3: entropy far below the target -|A| = -2, so alpha must rise; log-std 0 (a
+    # near-uniform squashed Gaussian): entropy above the target, so alpha must fall
+    actor = Actor(10, 2, (64, 64), log_std_init=log_std, gen=gen())
+    critic = EnsembleCritic(10, 2, hidden=(64, 64), gen=gen(1))
+    sac = SAC(actor, critic, copy.deepcopy(critic), SACConfig(auto_alpha=True, alpha=0.1), gen(2))
+    for _ in range(5):
+        sac.update(batch(n=128))
+    assert (sac.alpha.item() > 0.1) == rises, sac.alpha.item()
+
+
+def test_flat_adam_matches_torch_adam_and_survives_module_zero_grad():
+    from hilserl.optim import FlatAdam
+
+    def model():
+        torch.manual_seed(0)
+        return torch.nn.Sequential(torch.nn.Linear(4, 8), torch.nn.Tanh(), torch.nn.Linear(8, 1))
+
+    x = torch.randn(64, 4, generator=gen(3))
+    y = torch.randn(64, 1, generator=gen(4))
+    a, b = model(), model()
+    opt_a, opt_b = FlatAdam(a.parameters(), lr=1e-2), torch.optim.Adam(b.parameters(), lr=1e-2)
+    for step in range(20):
+        for net, opt in ((a, opt_a), (b, opt_b)):
+            if step % 2:
+                net.zero_grad()  # sets .grad to None: FlatAdam must not silently stop learning
+            else:
+                opt.zero_grad()
+            torch.nn.functional.mse_loss(net(x), y).backward()
+            opt.step()
+    for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
+        assert torch.allclose(pa, pb, atol=1e-5), (pa - pb).abs().max()

@@ -91,14 +91,22 @@ def test_cli_run_with_arbitrary_flag_values_validates_or_errors_cleanly(flag, va
     if code == 2:
         lines = [ln for ln in err.splitlines() if ln.strip()]
         assert len(lines) == 1 and "error" in lines[0] and "Traceback" not in err
-    else:
-        assert ran
+    else:  # it validated: exactly one resolved config, holding the value given on the flag
+        assert len(ran) == 1
+        field = flag.replace("-", "_")
+        got = getattr(ran[0], field)
+        assert str(got) == str(value) or float(got) == pytest.approx(float(value)), (field, got)
 
 
 # ---- untrusted checkpoint files --------------------------------------------------------------
 class Evil:
+    """A pickle that would write ``marker`` if it were ever unpickled."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
     def __reduce__(self):
-        return (os.system, ("echo pwned > /tmp/hilserl_pwned",))
+        return (os.system, (f"echo pwned > {self.marker}",))
 
 
 @pytest.fixture(scope="module")
@@ -123,17 +131,18 @@ def test_truncated_checkpoint_is_a_clear_error(finished_run, tmp_path):
 
 
 def test_foreign_pickle_is_refused_and_never_executed(tmp_path):
-    if os.path.exists("/tmp/hilserl_pwned"):
-        os.remove("/tmp/hilserl_pwned")
+    marker = tmp_path / "pwned"
     path = tmp_path / "evil.pt"
-    torch.save({"format": "hilserl-actor-v1", "x": Evil()}, path)
+    torch.save({"format": "hilserl-actor-v1", "x": Evil(marker)}, path)
     with pytest.raises(RunFileError):
         load_actor(path)
     raw = tmp_path / "raw.pt"
-    raw.write_bytes(pickle.dumps(Evil()))
+    raw.write_bytes(pickle.dumps(Evil(marker)))
     with pytest.raises(RunFileError):
         load_actor(raw)
-    assert not os.path.exists("/tmp/hilserl_pwned")
+    assert not marker.exists()
+    pickle.loads(raw.read_bytes())  # the payload is real: unpickled it does write the marker
+    assert marker.exists()
 
 
 def test_wrong_shapes_and_wrong_env_are_refused(finished_run, tmp_path):

@@ -26,7 +26,7 @@ from hilserl.evaluate import Evaluator
 from hilserl.experiment.build import check_finite
 from hilserl.experiment.errors import NumericalFault
 from hilserl.experiment.interventions import Intervener
-from hilserl.experiment.snapshot import check_fingerprint, fingerprint
+from hilserl.experiment.snapshot import check_fingerprint, check_state_finite, damaged, fingerprint
 from hilserl.io import RunFileError, atomic_torch_save, safe_torch_load
 from hilserl.policies import TorchPolicy
 from hilserl.replay import Replay
@@ -150,14 +150,16 @@ def train_arm(
     if cfg.resume and state_path.is_file():
         snap = safe_torch_load(state_path)
         check_fingerprint(snap, cfg, state_path)
-        sac.load_state_dict(snap["sac"])
-        replay.load_state_dict(snap["replay"])
-        obs = snap["obs"].numpy()
-        tape.restore(snap["env"], obs)
-        rng.bit_generator.state = snap["rng"]
-        intervener.load(snap["intervener"])
-        res = ArmResult(**snap["result"])
-        start = int(snap["step"])
+        with damaged(state_path):
+            sac.load_state_dict(snap["sac"])
+            replay.load_state_dict(snap["replay"])
+            obs = snap["obs"].numpy()
+            tape.restore(snap["env"], obs)
+            rng.bit_generator.state = snap["rng"]
+            intervener.load(snap["intervener"])
+            res = ArmResult(**snap["result"])
+            start = int(snap["step"])
+            check_state_finite(sac, state_path)
         if snap["done"]:
             env.close()
             return res

@@ -28,8 +28,11 @@ from hilserl.experiment.metrics import build_metrics, eval_dict
 from hilserl.experiment.online import ArmResult, train_arm
 from hilserl.experiment.snapshot import (
     CONFIG,
+    METRICS,
+    check_corrections,
     check_fingerprint,
     clear_for_force,
+    damaged,
     fingerprint,
     locked,
     preflight,
@@ -77,9 +80,10 @@ def _locked_run(cfg: RunConfig, spec: TaskSpec, dims: Dims, out: Path) -> dict:
     torch.set_num_threads(cfg.torch_threads)
     torch.manual_seed(stream_seed(cfg.seed, "global"))  # nothing should draw from it
     hooks = Hooks(cfg, out)
+    # the invocation that finishes the run times it (phases overlap with --parallel-arms)
+    hooks.t_start = time.perf_counter()
     restore_signals = hooks.install_signals()
     wall: dict[str, float] = {}
-    t_run = time.perf_counter()
     try:
         metrics = _run(cfg, spec, dims, out, state, hooks, wall)
     except (Interrupted, KeyboardInterrupt):
@@ -94,9 +98,6 @@ def _locked_run(cfg: RunConfig, spec: TaskSpec, dims: Dims, out: Path) -> dict:
         restore_signals()
         if hooks.rec is not None:
             hooks.rec.close()
-    # elapsed time of the invocation that finished the run (phases overlap with --parallel-arms)
-    metrics["wall_clock"]["total"] = round(time.perf_counter() - t_run, 3)
-    atomic_write_json(out / "metrics.json", metrics)
     return metrics
 
 
@@ -162,12 +163,13 @@ def _prior(cfg, dims, corr, out: Path, state: Path, hooks: Hooks, wall: dict):
         actor, critic = make_nets(cfg, dims, "prior/init")
         snap = safe_torch_load(prior_path)
         check_fingerprint(snap, cfg, prior_path)
-        actor.load_state_dict(snap["actor"])
-        critic.load_state_dict(snap["critic"])
-        critic_target = copy.deepcopy(critic)
-        critic_target.load_state_dict(snap["critic_target"])
-        wall["prior"] = float(snap["wall"])
-        return actor, critic, critic_target, snap["history"]
+        with damaged(prior_path):
+            actor.load_state_dict(snap["actor"])
+            critic.load_state_dict(snap["critic"])
+            critic_target = copy.deepcopy(critic)
+            critic_target.load_state_dict(snap["critic_target"])
+            wall["prior"] = float(snap["wall"])
+            return actor, critic, critic_target, snap["history"]
     bar = hooks.progress("prior", cfg.prior_steps)
 
     def on_step(step: int, info: dict) -> None:
@@ -205,6 +207,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
         corr = safe_torch_load(corr_path)
         check_fingerprint(corr, cfg, corr_path)
         corr.pop("fingerprint")
+        check_corrections(corr, corr_path)
     else:
         corr = _corrections(cfg, spec, seeds)
         atomic_torch_save(corr_path, corr | {"fingerprint": fingerprint(cfg)})
@@ -247,6 +250,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
             results["scratch"] = scratch_arm(cfg, spec, dims, hooks, val)
         else:
             results["scratch"] = _wait(scratch_job, hooks)
+            hooks.stop_children(interrupted=False)  # its work is done: shut its pool down
             curve = results["scratch"].curve
             for s, d, sr in zip(curve["steps"], curve["dist"], curve["success_rate"], strict=True):
                 hooks.on_eval("scratch", s, EvalResult(np.array([d]), np.zeros(1), 1.0), sr)
@@ -275,6 +279,9 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
         cfg, corr, prior_val, random_val, expert_val, results, tests, wall, prior_hist
     )
     m["task"] = spec.name
+    # the results first: a failing video or figure must not lose them
+    m["wall_clock"]["total"] = round(time.perf_counter() - hooks.t_start, 3)
+    atomic_write_json(out / METRICS, m)
     _artefacts(cfg, spec, m, results, tests, hooks, out, seeds)
     return m
 

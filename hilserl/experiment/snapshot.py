@@ -100,3 +100,44 @@ def clear_for_force(out: Path) -> None:
     for p in (out / STATE).glob("*.pt"):
         p.unlink()
     (out / CONFIG).unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def damaged(path: Path) -> Iterator[None]:
+    """Any failure while restoring from ``path`` is one line naming the file."""
+    try:
+        yield
+    except RunFileError:
+        raise
+    except (KeyError, TypeError, ValueError, RuntimeError, AttributeError, IndexError) as e:
+        first = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
+        raise RunFileError(
+            f"{path} is damaged ({type(e).__name__}: {first}); rerun with --force"
+        ) from None
+
+
+def check_state_finite(sac, path: Path) -> None:
+    import torch
+
+    for name, module in (("actor", sac.actor), ("critic", sac.critic)):
+        for key, t in module.state_dict().items():
+            if t.is_floating_point() and not torch.isfinite(t).all():
+                raise RunFileError(f"{path}: non-finite {name} weights ({key}); rerun with --force")
+
+
+CORRECTION_KEYS = ("obs", "action", "reward", "next_obs", "terminated", "truncated",
+                   "episode_return", "final_dist")  # fmt: skip
+
+
+def check_corrections(corr, path: Path) -> None:
+    """corrections.pt holds every column, one row count, finite values."""
+    import torch
+
+    if not isinstance(corr, dict):
+        raise RunFileError(f"{path} does not hold corrections")
+    missing = [k for k in CORRECTION_KEYS if k not in corr]
+    if missing:
+        raise RunFileError(f"{path} lacks {', '.join(missing)}; rerun with --force")
+    rows = {int(corr[k].shape[0]) for k in CORRECTION_KEYS[:6]}
+    if len(rows) != 1 or not all(torch.isfinite(corr[k]).all() for k in CORRECTION_KEYS[:6]):
+        raise RunFileError(f"{path}: columns of different lengths or non-finite values")
