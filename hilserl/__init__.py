@@ -36,6 +36,11 @@ def _gl_problem() -> str | None:
 
 
 GL_PROBLEM = _gl_problem()
+_GL = os.environ.get("MUJOCO_GL", "").strip().lower()
+if GL_PROBLEM is None and _GL in ("egl", "osmesa"):
+    # PyOpenGL must use the same platform; a value inherited from another process (mujoco sets
+    # it when it loads EGL) would make an OSMesa child fail to load its back end
+    os.environ["PYOPENGL_PLATFORM"] = _GL
 if GL_PROBLEM is not None:  # every other command still works; rendering says why it cannot
     os.environ["MUJOCO_GL"] = "disable"
 

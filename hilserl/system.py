@@ -82,6 +82,8 @@ def stop_pool(pool, grace_s: float = 30.0) -> None:
     for proc in procs:
         with contextlib.suppress(ProcessLookupError):
             os.kill(proc.pid, signal.SIGTERM)
+    # a worker that stops its job then waits for the next one: tell it there is none
+    pool.shutdown(wait=False, cancel_futures=True)
     deadline = time.monotonic() + grace_s
     for proc in procs:
         proc.join(max(0.0, deadline - time.monotonic()))

@@ -61,6 +61,7 @@ CASES = [
     (["run", "--hil-steps", "100000000000"], "--hil-steps must be"),
     (["run", "--scratch-steps", "100000000000"], "--scratch-steps must be"),
     (["run", "--utd", "1000000000"], "--utd must be"),
+    (["run", "--hidden", *["4096"] * 8, "--n-critics", "64"], "this run needs about"),
     (["run", "--torch-threads", "100000"], "--torch-threads must be"),
     (["run", "--activation", "sparkle"], "--activation must be"),
     (["run", "--device", "cuda:abc"], "--device must be"),

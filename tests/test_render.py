@@ -127,3 +127,23 @@ def test_replaces_atomically_and_keeps_old_file_on_failure(tmp_path):
 def test_rejects_odd_sizes(tmp_path):
     with pytest.raises(ValueError, match="even"):
         render_rollouts({"expert": ScriptedExpert()}, [0], tmp_path / "x.mp4", width=161)
+
+
+def test_the_readmes_osmesa_fallback_renders(tmp_path):
+    """`MUJOCO_GL=osmesa`, the README's fallback where EGL is missing (.ci/run installs it)."""
+    import ctypes.util
+    import os
+    import sys
+
+    if ctypes.util.find_library("OSMesa") is None:
+        pytest.skip("libOSMesa is not installed (apt-get install libosmesa6)")
+    out = tmp_path / "osmesa.mp4"
+    env = dict(os.environ, MUJOCO_GL="osmesa")
+    p = subprocess.run(
+        [sys.executable, "-m", "hilserl.cli", "render", "--policy", "expert", "--episodes", "1",
+         "--size", "96", "--out", str(out)],
+        capture_output=True, text=True, env=env, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert frames == EPISODE_STEPS + 1 + round(HOLD_S * FPS)

@@ -135,3 +135,39 @@ def build_prior(cfg: RunConfig, dims: Dims, corr: dict, on_step=None):
         log,
     )
     return actor, critic, critic_target, hist
+
+
+def memory_estimate(cfg: RunConfig, dims: Dims) -> dict[str, int]:
+    """Bytes a run will hold at its peak, by part (float32 everywhere): the largest replay, the
+    networks with their Adam moments and target copies, and one update's activations."""
+    o, a, e = dims.obs_dim, dims.act_dim, cfg.n_critics
+    width = 2 * o + a + 3
+    extra = cfg.hil_steps if cfg.interventions else 0
+    rows = max(cfg.corr_episodes * 1_000 + cfg.hil_steps + extra, cfg.scratch_steps)
+    sizes = [o + a, *cfg.hidden, 1]
+    mlp = sum(i * j + j for i, j in zip(sizes[:-1], sizes[1:], strict=True))
+    params = mlp * (1 + 2 * e)  # actor, critics and target critics
+    activations = cfg.batch_size * sum(cfg.hidden) * (1 + e) * 4  # forward + backward, roughly
+    return {
+        "replay": 4 * rows * width,
+        "networks": 4 * params * 3,  # weights and two Adam moments
+        "activations": 4 * activations,
+    }
+
+
+def check_memory(cfg: RunConfig, dims: Dims, fraction: float = 0.8) -> None:
+    """Refuse, in one line and before anything is written, a run that cannot fit in memory."""
+    import os
+
+    need = memory_estimate(cfg, dims)
+    try:
+        have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return
+    total = sum(need.values())
+    if total > fraction * have:
+        parts = ", ".join(f"{k} {v / 2**30:.1f} GiB" for k, v in need.items())
+        raise ValueError(
+            f"this run needs about {total / 2**30:.1f} GiB ({parts}); the machine has "
+            f"{have / 2**30:.1f} GiB: lower --hidden, --n-critics, --batch-size or the budgets"
+        )

@@ -20,7 +20,14 @@ import torch
 
 from hilserl.config import RunConfig
 from hilserl.evaluate import EvalResult, Evaluator
-from hilserl.experiment.build import Dims, build_prior, make_nets, make_replay, sac_config
+from hilserl.experiment.build import (
+    Dims,
+    build_prior,
+    check_memory,
+    make_nets,
+    make_replay,
+    sac_config,
+)
 from hilserl.experiment.corrections import collect_corrections
 from hilserl.experiment.errors import Interrupted
 from hilserl.experiment.hooks import Hooks
@@ -63,6 +70,7 @@ def run(config: RunConfig, task: TaskSpec | None = None) -> dict:
     cfg = config.resolved(spec)
     cfg.validate()
     dims = Dims.of(spec)
+    check_memory(cfg, dims)
     out = Path(cfg.out)
     with locked(out):
         preflight(cfg, out)

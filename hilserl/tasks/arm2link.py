@@ -49,6 +49,12 @@ class Arm2LinkEnv(MujocoEnv):
     # offscreen modes only: the suite is headless-first (check_env renders every listed mode)
     metadata = {"render_modes": ["rgb_array", "depth_array"], "render_fps": 50}
 
+    def _init_mujoco(self, path: str, frame_skip: int, observation_space, **render) -> None:
+        """``MujocoEnv.__init__`` (``render``: render_mode, width, height, camera_name), then
+        the arm's ids."""
+        MujocoEnv.__init__(self, path, frame_skip, observation_space=observation_space, **render)
+        self._init_arm()
+
     def _init_arm(self) -> None:
         """Look up the arm's ids by name once; call after ``MujocoEnv.__init__``."""
         m = self.model

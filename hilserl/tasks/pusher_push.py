@@ -46,7 +46,6 @@ import os
 import mujoco
 import numpy as np
 from gymnasium import spaces
-from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 from hilserl.tasks.arm2link import REACH, Arm2LinkEnv, resolve_model
 from hilserl.tasks.spec import Budgets, TaskSpec
@@ -151,17 +150,8 @@ class PusherPushEnv(Arm2LinkEnv):
         self.out_of_reach_radius = float(out_of_reach_radius)
         self.horizon = int(horizon)
         self.init_qpos_noise, self.init_qvel_noise = float(init_qpos_noise), float(init_qvel_noise)
-        MujocoEnv.__init__(
-            self,
-            path,
-            FRAME_SKIP,
-            observation_space=_observation_space(),
-            render_mode=render_mode,
-            width=width,
-            height=height,
-            camera_name=camera_name,
-        )
-        self._init_arm()
+        render = {"render_mode": render_mode, "width": width, "height": height}
+        self._init_mujoco(path, FRAME_SKIP, _observation_space(), camera_name=camera_name, **render)
         self._init_task(path)
         self.t = 0  # control steps since reset; read only by the out-of-reach penalty
 

@@ -24,7 +24,6 @@ import os
 import mujoco
 import numpy as np
 from gymnasium import spaces
-from gymnasium.envs.mujoco.mujoco_env import MujocoEnv
 
 from hilserl.tasks.arm2link import REACH, Arm2LinkEnv, resolve_model
 from hilserl.tasks.spec import Budgets, TaskSpec
@@ -82,17 +81,8 @@ class PusherReachEnv(Arm2LinkEnv):
         self.target_max_radius = float(target_max_radius)
         self.init_qpos_noise = float(init_qpos_noise)
         self.init_qvel_noise = float(init_qvel_noise)
-        MujocoEnv.__init__(
-            self,
-            path,
-            FRAME_SKIP,
-            observation_space=_observation_space(),
-            render_mode=render_mode,
-            width=width,
-            height=height,
-            camera_name=camera_name,
-        )
-        self._init_arm()
+        render = {"render_mode": render_mode, "width": width, "height": height}
+        self._init_mujoco(path, FRAME_SKIP, _observation_space(), camera_name=camera_name, **render)
         m = self.model
         target_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "target")
         if target_body < 0 or m.nq != 2:
