@@ -203,18 +203,11 @@ def test_no_process_left_after_sigkill_of_a_run(tmp_path):
         stderr=subprocess.DEVNULL,
         start_new_session=True,
     )
-    deadline = time.time() + 60
-    while not (out / "state" / "scratch.pt").exists() and time.time() < deadline:
-        time.sleep(0.1)
+    _wait_for(out / "state" / "scratch.pt", timeout=60)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    deadline = time.time() + 30  # the worker stops at its next step, then exits within its grace
-    while time.time() < deadline:
-        alive = subprocess.run(["pgrep", "-s", str(proc.pid)], capture_output=True, text=True)
-        if not alive.stdout.strip():
-            break
-        time.sleep(0.5)
-    assert not alive.stdout.strip(), "a worker outlived its parent"
+    # the worker stops at its next step, then exits within its grace
+    assert _no_process_in_session(proc.pid, timeout=30), "a worker outlived its parent"
 
 
 def _sweep_proc(out: Path) -> subprocess.Popen:

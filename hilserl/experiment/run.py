@@ -290,17 +290,16 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     # the results first: a failing video or figure must not lose them
     m["wall_clock"]["total"] = round(time.perf_counter() - hooks.t_start, 3)
     atomic_write_json(out / METRICS, m)
-    _artefacts(cfg, spec, m, results, tests, hooks, out, seeds)
+    _artefacts(cfg, spec, dims, m, results, tests, hooks, out, seeds)
     return m
 
 
-def _artefacts(cfg, spec, m, results, tests, hooks, out: Path, seeds) -> None:
+def _artefacts(cfg, spec, dims, m, results, tests, hooks, out: Path, seeds) -> None:
     """The extras beside metrics: recording, curve figure, video."""
     if hooks.rec is not None:
         rates = {"prior": tests["prior"]["success_rate"]}
         rates |= {arm: tests[f"{arm}_best"]["success_rate"] for arm in results}
         hooks.rec.log_final(rates)
-        dims = Dims.of(spec)
         for arm in results:
             pol, _ = make_nets(cfg, dims, "eval/shell")
             pol.load_state_dict(results[arm].best_actor)
