@@ -1,6 +1,11 @@
 """The online fine-tuning ablation (what makes HIL-SERL *improve* its prior), on seeds 0-2.
 
     .venv/bin/python benchmarks/ablation.py [--seeds 0 1 2] [--workers 2] [--only ref bc ...]
+    .venv/bin/python benchmarks/ablation.py --env pusher_push [--seeds 0] [--only rec no_iv ...]
+
+On reach the variants add one stabilizer to the reference setting; on push (``PUSH_VARIANTS``)
+each takes one away from, or changes one thing in, the task's recommended preset (leave-one-out),
+the preset applied first as ``hilserl run --env`` does.
 
 Every variant is plain ``hilserl run`` flags, run HIL-SERL-only (``--arms hil``: the comparison
 here is the online policy against the prior alone) into ``runs/ablation/<variant>/seed<S>``,
@@ -36,26 +41,59 @@ VARIANTS = {
     # added after utd4 alone was the only variant without a dip on its first seeds
     "utd4_bc": ["--utd", "4", "--actor-objective", "sac_bc"],
     "utd4_bc_iv": ["--utd", "4", "--actor-objective", "sac_bc", "--interventions"],
+    # the online issue's review: the prior's critics trained with online SAC's entropy term
+    "prior_entropy": ["--prior-entropy"],
+    "utd4_bc_pe": ["--utd", "4", "--actor-objective", "sac_bc", "--prior-entropy"],
 }
 
 
-def variant_config(flags: list[str]) -> RunConfig:
-    ns = build_parser().parse_args(["run", *flags, "--arms", "hil", "--quiet"])
-    return _config(RunConfig, ns)
+# push: leave-one-out from the recommended preset (README, "The push task")
+PUSH_VARIANTS = {
+    "rec": [],
+    "no_iv": ["--no-interventions"],
+    "no_bc": ["--actor-objective", "sac"],
+    "bc_held": ["--bc-decay-steps", "20000"],
+    "no_symmetric": ["--no-symmetric"],
+    "no_layernorm": ["--no-layer-norm"],
+    "utd1": ["--utd", "1"],
+    "utd4": ["--utd", "4"],
+    "ensemble10": ["--n-critics", "10", "--target-subset", "2", "--actor-q", "mean"],
+    "autoalpha": ["--auto-alpha"],
+    "gamma99": ["--gamma", "0.99"],
+    "prior_entropy": ["--prior-entropy"],
+    "awac_loglik": ["--awac-loss", "loglik"],
+}
+VARIANT_SETS = {"pusher_push": PUSH_VARIANTS, "pusher_push_sparse": PUSH_VARIANTS}
+
+
+def variant_config(flags: list[str], env: str = "pusher_reach") -> RunConfig:
+    from hilserl.cli import apply_preset
+
+    argv = ["run", "--env", env, "--arms", "hil", "--quiet", *flags]
+    parser = build_parser()
+    return _config(RunConfig, apply_preset(parser, argv, parser.parse_args(argv)))
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--out", default="runs/ablation")
-    p.add_argument("--only", nargs="+", default=None, choices=list(VARIANTS))
+    p.add_argument("--env", default="pusher_reach", help="a suite task")
+    p.add_argument("--out", default="", help="default runs/ablation (reach), runs/ablation_<task>")
+    p.add_argument("--only", nargs="+", default=None)
     args = p.parse_args(argv)
-    names = args.only or list(VARIANTS)
-    out = Path(args.out)
+    from hilserl import tasks
+
+    task = tasks.get(args.env).name
+    variants = VARIANT_SETS.get(task, VARIANTS)
+    names = args.only or list(variants)
+    unknown = [n for n in names if n not in variants]
+    if unknown:
+        p.error(f"unknown variant {unknown[0]!r}; {task} has: {', '.join(variants)}")
+    out = Path(args.out or ("runs/ablation" if task == "pusher_reach" else f"runs/ablation_{task}"))
     jobs = []
     for name in names:
-        for cfg in plan(variant_config(VARIANTS[name]), args.seeds, out / name):
+        for cfg in plan(variant_config(variants[name], args.env), args.seeds, out / name):
             prepared = _prepare(cfg)
             if prepared is not None:
                 jobs.append((cfg, prepared))

@@ -48,6 +48,21 @@ def _arm_row(run: dict, arm: str) -> dict:
             "run_dir": run.get("run_dir")}  # fmt: skip
 
 
+def _vs_prior_row(run: dict, arm: str, after: int) -> dict:
+    """An arm's final online policy against the prior alone (test seeds, Newcombe), and the
+    worst validation eval after ``after`` online steps against the prior's (step 0)."""
+    n, k_prior, k = run["n_pooled"], run["prior_successes"], run[f"{arm}_final_successes"]
+    lo, hi = newcombe_diff_interval(k, n, k_prior, n)
+    c = run["curves"][arm]
+    later = [sr for st, sr in zip(c["steps"], c["success_rate"], strict=True) if st > after]
+    prior_sr = c["success_rate"][0] if c["steps"] and c["steps"][0] == 0 else None
+    return {"seed": run["seed"], "arm": arm, "final_successes": k, "prior_successes": k_prior,
+            "n": n, "diff": (k - k_prior) / n, "ci_lo": lo, "ci_hi": hi,
+            "excludes_zero": excludes_zero(lo, hi), "after": after,
+            "worst_later_eval": min(later) if later else None,
+            "prior_eval": prior_sr if arm == "hil" else None}  # fmt: skip
+
+
 def _diff_row(run: dict) -> dict:
     n, k_hil, k_scratch = run["n_pooled"], run["hil_successes"], run["scratch_successes"]
     lo, hi = newcombe_diff_interval(k_hil, n, k_scratch, n)
@@ -73,6 +88,8 @@ def _ablation_row(rows: list[dict], arm: str) -> dict:
 def _summary(ablation: dict, rows: list[dict], diffs: list[dict]) -> str:
     parts = []
     for arm in ("hil", "scratch"):
+        if arm not in ablation:
+            continue
         ab, name = ablation[arm], ARM_NAMES[arm]
         of = f"{ab['cleared']}/{ab['seeds']}"
         at = {r["steps_to_threshold"] for r in rows if r["arm"] == arm}
@@ -80,6 +97,8 @@ def _summary(ablation: dict, rows: list[dict], diffs: list[dict]) -> str:
             parts.append(f"{name} clears at {at.pop():,} on {of} seeds")
         else:
             parts.append(f"{name} median {_steps(ab['median_steps_to_threshold'])} ({of} cleared)")
+    if not diffs:
+        return "; ".join(parts)
     hits = [d for d in diffs if d["excludes_zero"]]
     against = sum(d["diff"] < 0 for d in hits)
     gap = f"success gap (HIL - scratch) excludes zero on {len(hits)}/{len(diffs)} seeds"
@@ -99,13 +118,20 @@ def build_ledger(runs: list[dict]) -> dict:
         check_comparable(group)
         env_id, threshold, radius = (group[0][k] for k in ("env_id", "threshold", "success_radius"))
         labels = {r.get("label") for r in group}
-        rows = [_arm_row(r, arm) for r in group for arm in ARMS]
-        diffs = [_diff_row(r) for r in group]
-        ablation = {arm: _ablation_row(rows, arm) for arm in ARMS}
+        # an arm a run did not run (--arms) has no rows, rather than invented ones
+        arms = [a for a in ARMS if a == "prior" or all(a in r["curves"] for r in group)]
+        rows = [_arm_row(r, arm) for r in group for arm in arms]
+        both = "hil" in arms and "scratch" in arms
+        diffs = [_diff_row(r) for r in group] if both else []
+        after = group[0].get("eval_interval") or 0  # the first eval is allowed to dip
+        vs_prior = [_vs_prior_row(r, a, after) for r in group for a in arms if a != "prior"]
+        ablation = {arm: _ablation_row(rows, arm) for arm in arms}
+        settings = {a: group[0].get("arm_settings", {}).get(a) for a in arms if a != "prior"}
         groups.append({"swept": swept, "label": labels.pop() if len(labels) == 1 else None,
                        "env_id": env_id, "threshold": threshold, "success_radius": radius,
-                       "seeds": seeds, "rows": rows, "diffs": diffs,
+                       "seeds": seeds, "rows": rows, "diffs": diffs, "vs_prior": vs_prior,
                        "ablation": list(ablation.values()),
+                       "settings": {a: v for a, v in settings.items() if v},
                        "summary": _summary(ablation, rows, diffs)})  # fmt: skip
     return {"groups": groups, "unfinished": []}
 
@@ -141,6 +167,17 @@ VIEWS = {
         ("95% CI", lambda d: f"[{d['ci_lo']:+.2f}, {d['ci_hi']:+.2f}]"),
         ("excludes 0", lambda d: "yes" if d["excludes_zero"] else "no"),
     ]),
+    "vs_prior": ("final online policy - prior alone, test seeds (Newcombe); worst validation "
+                 "eval after the first one, against the prior's", [
+        ("seed", lambda d: str(d["seed"])),
+        ("arm", lambda d: ARM_NAMES[d["arm"]]),
+        ("final", lambda d: f"{d['final_successes']}/{d['n']}"),
+        ("prior", lambda d: f"{d['prior_successes']}/{d['n']}"),
+        ("diff", lambda d: f"{d['diff']:+.2f}"),
+        ("95% CI", lambda d: f"[{d['ci_lo']:+.2f}, {d['ci_hi']:+.2f}]"),
+        ("excludes 0", lambda d: "yes" if d["excludes_zero"] else "no"),
+        ("worst eval after first / prior's", lambda d: _worst(d)),
+    ]),
     "ablation": ("ablation, pooled over seeds", [
         ("arm", lambda a: ARM_NAMES[a["arm"]]),
         ("success k/N [95% CI]", _ci),
@@ -153,9 +190,20 @@ VIEWS = {
 }  # fmt: skip
 
 
+def _worst(d: dict) -> str:
+    w = d["worst_later_eval"]
+    shown = "-" if w is None else f"{w:.2f}"
+    return shown if d["prior_eval"] is None else f"{shown} / {d['prior_eval']:.2f}"
+
+
 def _tables(group: dict):
     for key, (title, columns) in VIEWS.items():
-        yield title, [h for h, _ in columns], [[f(r) for _, f in columns] for r in group[key]]
+        if group.get(key):
+            yield title, [h for h, _ in columns], [[f(r) for _, f in columns] for r in group[key]]
+
+
+def _settings(group: dict) -> list[str]:
+    return [f"{ARM_NAMES[a]}: {v}" for a, v in group.get("settings", {}).items()]
 
 
 def _title(group: dict) -> str:
@@ -169,7 +217,7 @@ def to_terminal(ledger: dict) -> str:
     """Aligned plain-text tables, one block per group, its summary line last."""
     lines = []
     for group in ledger["groups"]:
-        lines += [_title(group), ""]
+        lines += [_title(group), *_settings(group), ""]
         for title, header, body in _tables(group):
             widths = [max(map(len, col)) for col in zip(header, *body, strict=True)]
             fmt = "  ".join(f"{{:<{w}}}" for w in widths)
@@ -185,6 +233,7 @@ def to_markdown(ledger: dict) -> str:
     lines = []
     for group in ledger["groups"]:
         lines += [f"## {_title(group)}", ""]
+        lines += [f"- {x}" for x in _settings(group)] + ([""] if group.get("settings") else [])
         for title, header, body in _tables(group):
             table = [header, ["---"] * len(header), *body]
             lines += [f"**{title}**", ""] + ["| " + " | ".join(r) + " |" for r in table] + [""]
@@ -198,8 +247,9 @@ def to_csv(ledger: dict) -> str:
     out, fields = io.StringIO(), None
     for group in ledger["groups"]:
         swept, diffs = group["swept"] or {}, {d["seed"]: d for d in group["diffs"]}
+        none = {"diff": None, "ci_lo": None, "ci_hi": None, "excludes_zero": None}
         for row in group["rows"]:
-            d = diffs[row["seed"]]
+            d = diffs.get(row["seed"], none)
             record = {"swept_flag": swept.get("flag"), "swept_value": swept.get("value"),
                       "label": group["label"], "threshold": group["threshold"], **row,
                       "diff": d["diff"], "diff_ci_lo": d["ci_lo"], "diff_ci_hi": d["ci_hi"],

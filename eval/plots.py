@@ -114,7 +114,9 @@ def multi_seed_curves(runs: list[dict]):
     )
     for ax, (swept, group) in zip(axes[0], groups, strict=True):
         for arm in ("hil", "scratch"):
-            curves = [r["curves"][arm] for r in group]
+            curves = [r["curves"][arm] for r in group if arm in r["curves"]]
+            if not curves:
+                continue
             for curve in curves:
                 ax.plot(curve["steps"], curve["dist"], lw=0.8, alpha=0.35, color=COLORS[arm])
             steps, mean = _mean_curve(curves)
@@ -134,4 +136,59 @@ def multi_seed_curves(runs: list[dict]):
         where = f"--{swept['flag']} {swept['value']}, " if swept else ""
         ax.set_title(f"{group[0]['env_id']}, {where}seeds {[r['seed'] for r in group]}")
         ax.legend(fontsize="small")
+    return fig
+
+
+DIAG_PANELS = (
+    ("critic_loss", "critic loss"),
+    ("q_mean", "Q mean"),
+    ("actor_loss", "actor loss"),
+    ("entropy", "policy entropy"),
+    ("alpha", "temperature α"),
+    ("bc_weight", "BC weight"),
+)
+
+
+def diagnostics(metrics: dict):
+    """The online learner's diagnostics (means between evaluations) for each arm, one panel per
+    quantity, so an offline-to-online dip can be read off rather than guessed at."""
+    diag = metrics.get("diagnostics") or {}
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), layout="constrained", sharex=True)
+    for ax, (key, title) in zip(axes.flat, DIAG_PANELS, strict=True):
+        for arm, d in diag.items():
+            if d.get(key):
+                ax.plot(
+                    d["steps"], d[key], marker="o", ms=2, color=COLORS[arm], label=ARM_NAMES[arm]
+                )
+        ax.set_title(title, fontsize="medium")
+        ax.grid(alpha=0.3)
+    for ax in axes[1]:
+        ax.set_xlabel("online environment samples")
+    axes.flat[0].legend(fontsize="small")
+    fig.suptitle(f"{metrics['env_id']}, seed {metrics['seed']}: online learner diagnostics")
+    return fig
+
+
+def intervention_rates(runs: list[dict]):
+    """The stand-in human's intervention rate (expert steps per online step, between evals)
+    against online samples, one line per run, beside the HIL-SERL eval success rate: does the
+    rate fall as the policy improves, as in HIL-SERL's real-world runs?"""
+    fig, (ax_iv, ax_sr) = plt.subplots(1, 2, figsize=(12, 4.2), layout="constrained", sharex=True)
+    for r in runs:
+        c = r["curves"].get("hil")
+        if not c or not c.get("interventions") or c["interventions"][-1] == 0:
+            continue
+        steps, iv = np.asarray(c["steps"], float), np.asarray(c["interventions"], float)
+        rate = np.diff(iv) / np.maximum(np.diff(steps), 1)
+        sw = r.get("swept")
+        label = f"seed {r['seed']}" + (f", --{sw['flag']} {sw['value']}" if sw else "")
+        (line,) = ax_iv.step(steps[1:], rate, where="pre", label=label)
+        ax_sr.plot(c["steps"], c["success_rate"], marker="o", ms=3, color=line.get_color())
+    ax_iv.set_ylabel("intervention rate (expert steps / online step)")
+    ax_sr.set_ylabel("HIL-SERL eval success rate")
+    for ax in (ax_iv, ax_sr):
+        ax.set_xlabel("online environment samples")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    ax_iv.legend(fontsize="small")
     return fig

@@ -6,6 +6,12 @@ result (actor, critics, target critics) is what online SAC continues from in the
 
 With expert-only data the advantages are small and the weights stay near 1, so the actor is close
 to behaviour cloning; the weighting matters once the data is mixed (the online AWAC objective).
+
+Two forms of the actor's regression (``AWACConfig.loss``): ``"mse"``, the reference chapter's
+weighted MSE on the deterministic action (the log-std never learns), and ``"loglik"``, the paper's
+weighted log-likelihood of the correction actions under the squashed Gaussian (it does). With
+``alpha > 0`` the critics learn the soft value online SAC will continue from (an entropy-
+consistent prior) instead of the hard one.
 """
 
 from __future__ import annotations
@@ -32,6 +38,8 @@ class AWACConfig:
     tau: float = 0.005
     beta: float = 1.0  # advantage temperature; rewards are O(0.1) per step, so A/beta is O(0.1)
     max_weight: float = 20.0  # clip exp(A/beta): one lucky Q estimate must not dominate a batch
+    loss: str = "mse"  # "mse": weighted MSE on the deterministic action; "loglik": Nair et al.
+    alpha: float = 0.0  # entropy term in the critics' TD target (online SAC's alpha: consistent)
 
 
 def td_target(
@@ -57,10 +65,25 @@ def td_target(
         return batch.reward + gamma * (1.0 - batch.terminated) * v
 
 
-def critic_loss(critic: EnsembleCritic, batch: Batch, target: torch.Tensor) -> torch.Tensor:
-    """Sum over ensemble members of each member's mean squared TD error."""
+AWAC_LOSSES = ("mse", "loglik")
+_SQUASH_EPS = 1e-4  # keeps atanh of a saturated correction action finite
+
+
+def critic_loss(
+    critic: EnsembleCritic, batch: Batch, target: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Sum over ensemble members of each member's mean squared TD error. Returns (loss, mean Q)."""
     q = critic(batch.obs, batch.action)
-    return (q - target.unsqueeze(0)).pow(2).mean(1).sum()
+    return (q - target.unsqueeze(0)).pow(2).mean(1).sum(), q.detach().mean()
+
+
+def squashed_log_prob(actor: Actor, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """log pi(action | obs) under the tanh-squashed Gaussian, for given actions in [-1, 1]."""
+    mean, log_std = actor.dist_params(obs)
+    a = action.clamp(-1.0 + _SQUASH_EPS, 1.0 - _SQUASH_EPS)
+    u = torch.atanh(a)
+    normal = torch.distributions.Normal(mean, log_std.exp())
+    return (normal.log_prob(u) - torch.log1p(-a.pow(2))).sum(-1)
 
 
 def awac_actor_loss(
@@ -69,8 +92,10 @@ def awac_actor_loss(
     batch: Batch,
     beta: float,
     max_weight: float,
+    loss: str = "mse",
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Advantage-weighted regression of pi's deterministic action onto the batch's actions.
+    """Advantage-weighted regression of pi onto the batch's actions: of its deterministic action
+    (``"mse"``) or of its log-likelihood (``"loglik"``).
 
     Returns (loss, weights). Q is the min over the ensemble, as in the TD target.
     """
@@ -81,6 +106,8 @@ def awac_actor_loss(
             critic(batch.obs, batch.action).min(0).values - critic(batch.obs, pi_det).min(0).values
         )
         w = torch.exp(adv / beta).clamp(max=max_weight)
+    if loss == "loglik":
+        return -(w * squashed_log_prob(actor, batch.obs, batch.action)).mean(), w
     mse = F.mse_loss(pi_det, batch.action, reduction="none").sum(-1)
     return (w * mse).mean(), w
 
@@ -97,16 +124,19 @@ def train_prior(
     """Fit the prior on the replay's corrections region only. Returns (actor, critic, target)."""
     if replay.n_corr == 0:
         raise ValueError("AWAC needs corrections to learn from")
+    if cfg.loss not in AWAC_LOSSES:
+        raise ValueError(f"AWAC loss must be one of {AWAC_LOSSES}, got {cfg.loss!r}")
     critic_target = copy.deepcopy(critic).requires_grad_(False)
     a_opt = flat_adam(actor, cfg.actor_lr)
     c_opt = flat_adam(critic, cfg.critic_lr)
     for step in range(1, cfg.steps + 1):
         batch = replay.sample_corrections(cfg.batch_size)
-        c_loss = critic_loss(critic, batch, td_target(actor, critic_target, batch, cfg.gamma, gen))
+        target = td_target(actor, critic_target, batch, cfg.gamma, gen, cfg.alpha)
+        c_loss, _ = critic_loss(critic, batch, target)
         c_opt.zero_grad()
         c_loss.backward()
         c_opt.step()
-        a_loss, w = awac_actor_loss(actor, critic, batch, cfg.beta, cfg.max_weight)
+        a_loss, w = awac_actor_loss(actor, critic, batch, cfg.beta, cfg.max_weight, cfg.loss)
         a_opt.zero_grad()
         a_loss.backward()
         a_opt.step()

@@ -25,7 +25,7 @@ from hilserl.commands import (  # noqa: F401  (_config: tests and benchmarks bui
     cmd_sweep,
     cmd_tasks,
 )
-from hilserl.config import BaselineConfig, RunConfig
+from hilserl.config import PRESETS, BaselineConfig, RunConfig
 
 EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
 
@@ -182,6 +182,23 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def apply_preset(parser, argv: list[str], ns: argparse.Namespace) -> argparse.Namespace:
+    """``run``/``sweep``: the task's preset (``--preset``, else the task's ``default_preset``).
+    ``recommended`` parses the task's recommended flags *before* the given ones, so any flag
+    given explicitly wins; ``reference`` is the flag defaults. The namespace records which."""
+    from hilserl import tasks
+
+    env = ns.env_id[0] if isinstance(ns.env_id, list) else ns.env_id
+    spec = tasks.get(env)
+    preset = ns.preset or spec.default_preset
+    if preset not in PRESETS:
+        raise CliError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    if preset == "recommended" and spec.recommended:
+        ns = parser.parse_args([argv[0], *spec.recommended, *argv[1:]])
+    ns.preset = preset
+    return ns
+
+
 def main(argv: list[str] | None = None) -> int:
     from hilserl.experiment import Interrupted, NumericalFault
     from hilserl.sweep import SweepFailed
@@ -190,9 +207,12 @@ def main(argv: list[str] | None = None) -> int:
     if os.getcwd() not in sys.path and "" not in sys.path:
         sys.path.insert(0, os.getcwd())
     parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
     ns = parser.parse_args(argv)
     prog = f"hilserl {ns.cmd}"
     try:
+        if ns.cmd in ("run", "sweep"):
+            ns = apply_preset(parser, argv, ns)
         return ns.fn(ns)
     except Interrupted as e:
         print(f"{prog}: {e}", file=sys.stderr)

@@ -118,7 +118,8 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     swept, values = "", None
     for f in dataclasses.fields(RunConfig):
         v = getattr(ns, f.name, None)
-        if isinstance(v, list) and f.name != "hidden":
+        # a list-valued field (--hidden, --scratch-set) is one value, not a sweep over values
+        if isinstance(v, list) and "nargs" not in f.metadata:
             if len(v) > 1:
                 if swept:
                     raise CliError(f"sweep one flag at a time (got --{swept} and --{f.name})")

@@ -17,6 +17,14 @@ from hilserl.seeding import (  # noqa: F401  (seed_sets re-exported for callers)
 )
 
 DEFAULT_TASK = "hilserl/PusherReach-v0"
+PRESETS = ("recommended", "reference")
+# online flags the scratch arm may set for itself (--scratch-set); the rest have no meaning for
+# an arm without corrections (symmetric, sac_bc's BC term, interventions) or are the run's
+SCRATCH_FIELDS = (
+    "batch_size", "lr", "gamma", "tau", "alpha", "auto_alpha", "target_entropy", "utd",
+    "learning_starts", "layer_norm", "n_critics", "target_subset", "actor_q", "hidden",
+    "activation",
+)  # fmt: skip
 MAX_STEPS = 10_000_000  # bound on every step budget: what a run can finish
 # fields that default to None and are filled from the task's spec (its Budgets, threshold, radius)
 TASK_DEFAULTS = (
@@ -96,13 +104,23 @@ class RunConfig:
     activation: str = opt("relu", "hidden activation: relu, tanh, elu, gelu, silu")
     log_std_init: float = opt(
         -3.0,
-        "initial actor log-std (small: a primed policy starts near-deterministic)",
+        "initial actor log-std of the prior and HIL-SERL (small: a primed policy starts "
+        "near-deterministic)",
         domain=(-20.0, 2.0),
     )
     # ---- AWAC prior --------------------------------------------------------------------------
     awac_beta: float = opt(1.0, "AWAC advantage temperature beta", domain=(0, None, "open"))
     awac_max_weight: float = opt(
         20.0, "clip for AWAC's exp(A/beta) weights", domain=(0, None, "open")
+    )
+    awac_loss: str = opt(
+        "mse",
+        "AWAC actor regression: mse (weighted MSE on the deterministic action, the reference "
+        "chapter's) or loglik (weighted log-likelihood, Nair et al.: the log-std learns too)",
+    )
+    prior_entropy: bool = opt(
+        False,
+        "entropy-consistent prior: the prior's TD target has online SAC's -alpha log pi term",
     )
     # ---- online SAC (both arms) --------------------------------------------------------------
     batch_size: int = opt(256, "minibatch size for every gradient step", domain=(1, 65_536))
@@ -141,16 +159,43 @@ class RunConfig:
     bc_decay_steps: int = opt(
         5_000, "sac_bc: actor updates over which the BC weight decays to 0", domain=(1, MAX_STEPS)
     )
-    interventions: bool = opt(False, "live expert interventions during HIL-SERL online training")
+    interventions: bool = opt(
+        False,
+        "live expert interventions during HIL-SERL online training: its steps go into both "
+        "buffers and count as online samples",
+    )
     intervene_patience: int = opt(
-        5, "intervene after this many steps without the distance improving", domain=(1, 10_000)
+        5,
+        "intervene after this many policy steps without the task's progress signal improving",
+        domain=(1, 10_000),
     )
     intervene_steps: int = opt(10, "steps the expert drives once it takes over", domain=(1, 10_000))
     intervene_min_dist: float = opt(
-        0.03, "never intervene while the fingertip is this close (m)", domain=(0, None)
+        0.03, "never intervene while the task's metric is below this", domain=(0, None)
     )
     arms: str = opt(
         "hil,scratch", "online arms to run, comma-separated (ablations may skip scratch)"
+    )
+    # ---- the scratch arm's own setting ------------------------------------------------------
+    scratch_log_std_init: float = opt(
+        0.0,
+        "scratch arm's initial actor log-std (SAC's usual std ~1: it starts from nothing and "
+        "must explore)",
+        domain=(-20.0, 2.0),
+    )
+    scratch_set: list = opt(
+        [],
+        "scratch arm only: FIELD=VALUE overrides of the online flags, e.g. utd=2 "
+        "auto_alpha=true (the flags it can take: " + ", ".join(SCRATCH_FIELDS) + ")",
+        nargs="*",
+        sweep=False,
+    )
+    preset: str = opt(
+        "",
+        "flag preset: recommended (the task's recommended flags, applied before the ones "
+        "given, so given flags win) or reference (the flag defaults: the reference "
+        "chapter's setting) [task default]",
+        sweep=False,
     )
     # ---- machinery ---------------------------------------------------------------------------
     device: str = opt("cpu", "torch device: cpu or cuda")
@@ -202,6 +247,12 @@ class RunConfig:
             c.out = f"runs/seed{c.seed}" + ("-smoke" if c.smoke else "")
         return c
 
+    def scratch_config(self) -> RunConfig:
+        """The config the scratch arm runs with: its own log-std and --scratch-set overrides."""
+        return dataclasses.replace(
+            self, log_std_init=self.scratch_log_std_init, **parse_overrides(self.scratch_set)
+        )
+
     def arm_list(self) -> list[str]:
         return [a.strip() for a in self.arms.split(",") if a.strip()]
 
@@ -238,7 +289,16 @@ class RunConfig:
             )
         if self.actor_q not in ("min", "mean"):
             raise ValueError(f"--actor-q must be min or mean, got {self.actor_q!r}")
+        if self.awac_loss not in ("mse", "loglik"):
+            raise ValueError(f"--awac-loss must be mse or loglik, got {self.awac_loss!r}")
+        if self.preset not in ("", *PRESETS):
+            raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
         check_seed_sets(self)
+        if self.scratch_set:
+            sc = self.scratch_config()
+            if sc.target_subset is not None and not 1 <= sc.target_subset <= sc.n_critics:
+                raise ValueError("--scratch-set: target_subset must be between 1 and n_critics")
+            check_domains(sc, prefix="--scratch-set ")
 
 
 ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
@@ -280,7 +340,7 @@ def _show(domain) -> str:
     return f"in {left}{lo:g}, {hi:g}{right}"
 
 
-def check_domains(cfg) -> None:
+def check_domains(cfg, prefix: str = "") -> None:
     """Every numeric field declares ``domain=(lo, hi[, open|lo-open])``; a value outside is one
     clear ValueError naming the flag and its domain."""
     for f in dataclasses.fields(cfg):
@@ -289,7 +349,47 @@ def check_domains(cfg) -> None:
         if domain is None or v is None:
             continue
         if not _in(v, domain):
-            raise ValueError(f"--{f.name.replace('_', '-')} must be {_show(domain)}, got {v}")
+            name = f.name if prefix else "--" + f.name.replace("_", "-")
+            raise ValueError(f"{prefix}{name} must be {_show(domain)}, got {v}")
+
+
+def _parse_value(name: str, text: str, kind):
+    if kind is bool:
+        if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+            raise ValueError(f"--scratch-set {name}: not a boolean: {text!r}")
+        return text.lower() in ("true", "1", "yes")
+    if kind is list:
+        return [int(t) for t in text.split(",")]
+    if text.lower() == "none":
+        return None
+    try:
+        v = kind(text)
+    except ValueError:
+        raise ValueError(f"--scratch-set {name}: not a {kind.__name__}: {text!r}") from None
+    if isinstance(v, float) and (v != v or v in (float("inf"), float("-inf"))):
+        raise ValueError(f"--scratch-set {name}: not a finite number: {text!r}")
+    return v
+
+
+def parse_overrides(items) -> dict:
+    """``["utd=2", "auto_alpha=true", "hidden=64,64"]`` -> typed values of RunConfig fields
+    (only the ones in SCRATCH_FIELDS); one clear ValueError for anything else."""
+    import typing
+
+    hints = typing.get_type_hints(RunConfig)
+    out = {}
+    for item in items:
+        name, eq, text = str(item).partition("=")
+        name = name.strip().replace("-", "_")
+        if not eq or name not in SCRATCH_FIELDS:
+            raise ValueError(
+                f"--scratch-set takes FIELD=VALUE with FIELD one of {', '.join(SCRATCH_FIELDS)}"
+                f"; got {item!r}"
+            )
+        kind = hints[name]
+        args = [a for a in typing.get_args(kind) if a is not type(None)]
+        out[name] = _parse_value(name, text.strip(), args[0] if args else kind)
+    return out
 
 
 @dataclass

@@ -95,6 +95,12 @@ class RerunRecorder:
         rec.log(["eval", arm, "distance"], rr.Scalars(float(dist)))
         rec.log(["eval", arm, "success_rate"], rr.Scalars(float(success_rate)))
 
+    def log_diag(self, arm: str, step: int, diag: Mapping[str, float]) -> None:
+        """The online learner's diagnostics (means since the previous evaluation)."""
+        rec = self._at("online_step", step)
+        for k, v in diag.items():
+            rec.log(["train", arm, k], rr.Scalars(float(v)))
+
     def log_final(self, rates: Mapping[str, float], step: int | None = None) -> None:
         """Final success rate per arm (static, or at ``online_step = step``) and a summary table."""
         if step is None:

@@ -19,9 +19,18 @@ def save_figure(fig, path: str | os.PathLike) -> Path:
 
 
 def write_run_curve(metrics: dict, path: str | os.PathLike) -> Path:
-    from eval.plots import run_curve
+    """curve.png, and diagnostics.png beside it when the run recorded the learner's figures."""
+    from eval.plots import diagnostics, run_curve
 
+    path = Path(path)
+    if any(len(d.get("steps", ())) for d in (metrics.get("diagnostics") or {}).values()):
+        save_figure(diagnostics(metrics), path.with_name("diagnostics.png"))
     return save_figure(run_curve(metrics), path)
+
+
+def _intervened(metrics: dict) -> bool:
+    iv = (metrics["curves"].get("hil") or {}).get("interventions") or [0]
+    return iv[-1] > 0
 
 
 def write_report(
@@ -46,4 +55,10 @@ def write_report(
         ext: atomic_write_text(out_dir / f"ledger.{ext}", r(ledger)) for ext, r in renderers.items()
     }
     paths["png"] = save_figure(multi_seed_curves(runs), out_dir / "curves.png")
+    if any(_intervened(r) for r in runs):
+        from eval.plots import intervention_rates
+
+        paths["interventions"] = save_figure(
+            intervention_rates(runs), out_dir / "interventions.png"
+        )
     return paths

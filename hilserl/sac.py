@@ -42,6 +42,7 @@ class SACConfig:
     actor_objective: str = "sac"
     awac_beta: float = 1.0
     awac_max_weight: float = 20.0
+    awac_loss: str = "mse"  # the online awac objective's form, as the prior's
     bc_weight: float = 1.0  # initial weight of the BC term (sac_bc)
     bc_decay_steps: int = 5_000
 
@@ -114,17 +115,17 @@ class SAC:
         target = td_target(
             self.actor, self.critic_target, batch, c.gamma, self.gen, alpha, c.target_subset
         )
-        q_loss = critic_loss(self.critic, batch, target)
+        q_loss, q_mean = critic_loss(self.critic, batch, target)
         self.critic_opt.zero_grad()
         q_loss.backward()
         self.critic_opt.step()
-        info = {"losses/critic": q_loss.detach()}
+        info = {"losses/critic": q_loss.detach(), "charts/q_mean": q_mean}
 
         if update_actor:
             self.critic.requires_grad_(False)  # the actor's loss must not pay for critic grads
             if c.actor_objective == "awac":
                 a_loss, w = awac_actor_loss(
-                    self.actor, self.critic, batch, c.awac_beta, c.awac_max_weight
+                    self.actor, self.critic, batch, c.awac_beta, c.awac_max_weight, c.awac_loss
                 )
                 with torch.no_grad():
                     _, logp, _ = self.actor(batch.obs, self.gen)
@@ -133,10 +134,12 @@ class SAC:
                 a_loss, logp = sac_actor_loss(
                     self.actor, self.critic, batch.obs, alpha, self.gen, c.actor_q
                 )
+                lam = 0.0
                 if c.actor_objective == "sac_bc" and corr_batch is not None:
                     lam = self._bc_weight()
                     if lam > 0:
                         a_loss = a_loss + lam * bc_loss(self.actor, corr_batch)
+                info["charts/bc_weight"] = torch.tensor(lam)
             self.critic.requires_grad_(True)
             self.actor_opt.zero_grad()
             a_loss.backward()

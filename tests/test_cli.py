@@ -67,6 +67,16 @@ def test_run_smoke_artefacts(smoke_run):
     corr = torch.load(out / "corrections.pt", weights_only=True)
     assert corr["obs"].shape == (4 * 50, 10) and corr["action"].shape == (200, 2)
     assert "headline" in p.stdout and "ablation" in p.stdout and "corrections:" in p.stdout
+    # the online learner's diagnostics are kept, per arm, at every eval after learning starts
+    for arm in ("hil", "scratch"):
+        d = m["diagnostics"][arm]
+        keys = {"critic_loss", "q_mean", "actor_loss", "entropy", "alpha", "bc_weight"}
+        assert d["steps"] and set(d) >= keys | {"steps"}
+        assert all(len(d[k]) == len(d["steps"]) for k in keys)
+    assert (out / "diagnostics.png").read_bytes()[:4] == b"\x89PNG"
+    assert m["preset"] == "reference" and cfg["preset"] == "reference"
+    assert "log-std init -3" in m["arm_settings"]["hil"]
+    assert "log-std init 0" in m["arm_settings"]["scratch"]  # SAC's usual, not the primed arm's
 
 
 def test_same_seed_identical_metrics(smoke_run, tmp_path, hilserl_cmd):

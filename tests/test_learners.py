@@ -121,7 +121,7 @@ def test_critic_loss_is_sum_of_member_mses():
     y = torch.randn(8)
     q = critic(b.obs, b.action)
     manual = ((q[0] - y) ** 2).mean() + ((q[1] - y) ** 2).mean()
-    assert torch.allclose(critic_loss(critic, b, y), manual)
+    assert torch.allclose(critic_loss(critic, b, y)[0], manual)
 
 
 def test_awac_weights_are_exp_advantage_over_beta_clipped():

@@ -4,6 +4,7 @@ import copy
 from pathlib import Path
 
 import numpy as np
+import pytest
 import torch
 
 from hilserl.config import RunConfig, seed_sets
@@ -91,3 +92,11 @@ def test_interventions_go_to_both_buffers_and_count_as_online_samples(tmp_path):
     assert res.curve["interventions"][-1] == res.interventions
     assert np.all(np.diff(res.curve["interventions"]) >= 0)
     assert torch.isfinite(replay.data).all()
+    # 300 steps of 50-step episodes: 6 finished, the expert drove in some of them
+    assert res.episodes == 6 and 0 < res.iv_episodes <= res.episodes
+    assert res.curve["episodes"][-1] == 6
+    # diagnostics at every eval after step 0, finite, with the BC weight and alpha as set
+    d = res.diag
+    assert d["steps"] == [100, 200, 300]
+    assert all(np.isfinite(d[k]).all() for k in d)
+    assert d["alpha"] == [pytest.approx(cfg.alpha)] * 3 and d["bc_weight"] == [0.0] * 3

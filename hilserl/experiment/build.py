@@ -66,6 +66,7 @@ _RENAMED = {
     "critic_lr": "lr",
     "beta": "awac_beta",
     "max_weight": "awac_max_weight",
+    "loss": "awac_loss",
 }
 
 
@@ -79,7 +80,9 @@ def sac_config(cfg: RunConfig) -> SACConfig:
 
 
 def awac_config(cfg: RunConfig) -> AWACConfig:
-    return _derive(AWACConfig, cfg, steps=cfg.prior_steps)
+    # entropy-consistent: the prior's critics learn the soft value online SAC continues from
+    alpha = cfg.alpha if cfg.prior_entropy else 0.0
+    return _derive(AWACConfig, cfg, steps=cfg.prior_steps, alpha=alpha)
 
 
 def make_replay(

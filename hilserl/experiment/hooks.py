@@ -45,11 +45,18 @@ class Hooks:
             self.rec.log_prior(step, float(info["critic_loss"]), float(info["actor_loss"]))
 
     def on_eval(
-        self, arm: str, step: int, r: EvalResult, success_rate: float | None = None
+        self,
+        arm: str,
+        step: int,
+        r: EvalResult,
+        success_rate: float | None = None,
+        diag: dict | None = None,
     ) -> None:
         if self.rec is not None:
             rate = r.success_rate if success_rate is None else success_rate
             self.rec.log_eval(arm, step, r.mean_dist, rate)
+            if diag:
+                self.rec.log_diag(arm, step, diag)
 
     def check_interrupt(self) -> None:
         if self.stop:

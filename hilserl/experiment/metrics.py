@@ -12,6 +12,35 @@ def eval_dict(r: EvalResult) -> dict:
     return {"dist": r.mean_dist, "success_rate": r.success_rate, "successes": r.successes, "n": r.n}
 
 
+def arm_settings(cfg, arm: str) -> str:
+    """What an arm actually ran with, in words: the ledger prints it, so no reader has to guess
+    which stabilizers each arm had (scratch has no corrections: no symmetric sampling, no BC)."""
+    c = cfg.scratch_config() if arm == "scratch" else cfg
+    parts = [f"UTD {c.utd}", f"gamma {c.gamma:g}", f"E={c.n_critics}"]
+    if c.target_subset:
+        parts.append(f"target subset {c.target_subset}")
+    if c.layer_norm:
+        parts.append("LayerNorm")
+    parts.append(f"auto-alpha from {c.alpha:g}" if c.auto_alpha else f"alpha {c.alpha:g}")
+    parts.append(f"log-std init {c.log_std_init:g}")
+    if arm == "hil":
+        parts.append("prior (" + ("entropy-consistent " if c.prior_entropy else "")
+                     + f"AWAC {c.awac_loss}) + corrections in replay")  # fmt: skip
+        if c.symmetric:
+            parts.append("symmetric sampling")
+        if c.actor_objective == "sac_bc":
+            parts.append(f"BC term {c.bc_weight:g} decaying over {c.bc_decay_steps:,}")
+        elif c.actor_objective == "awac":
+            parts.append("online AWAC actor")
+        if c.interventions:
+            parts.append(
+                f"interventions (patience {c.intervene_patience}, {c.intervene_steps} steps)"
+            )
+    else:
+        parts.append(f"{c.learning_starts:,} random warm-up steps")
+    return ", ".join(parts)
+
+
 def build_metrics(
     cfg, corr, prior_val, random_val, expert_val, results, tests, wall, prior_hist
 ) -> dict:
@@ -26,6 +55,7 @@ def build_metrics(
         "expert_return": float(corr["episode_return"].mean()),
         "n_pooled": cfg.eval_episodes,
         "hil_steps": cfg.hil_steps,
+        "eval_interval": cfg.eval_interval,
         "scratch_steps": cfg.scratch_steps,
         "random_eval_dist": random_val.mean_dist,
         "expert_eval_dist": expert_val.mean_dist,
@@ -34,9 +64,15 @@ def build_metrics(
         "prior_success_rate": tests["prior"]["success_rate"],
         "prior_successes": tests["prior"]["successes"],
         "arms": list(results),
+        "preset": cfg.preset,
+        "arm_settings": {a: arm_settings(cfg, a) for a in results},
         "curves": {a: r.curve for a, r in results.items()},
+        # critic loss, Q mean, actor loss, entropy, alpha, BC weight: means between evaluations
+        "diagnostics": {a: r.diag for a, r in results.items()},
         "prior_history": prior_hist,
         "interventions": results["hil"].interventions if "hil" in results else 0,
+        "online_episodes": {a: r.episodes for a, r in results.items()},
+        "intervened_episodes": results["hil"].iv_episodes if "hil" in results else 0,
         "wall_clock": {k: round(v, 3) for k, v in wall.items()},
         "selection": "best checkpoint chosen on validation seeds; success rates on test seeds",
     }

@@ -47,8 +47,47 @@ class ArmResult:
     online_best_step: int = -1
     online_best_actor: dict | None = None
     final_actor: dict | None = None
-    interventions: int = 0
+    interventions: int = 0  # expert steps taken online (each one also counts as an online sample)
+    episodes: int = 0  # online episodes finished
+    iv_episodes: int = 0  # of which the expert drove at least one step
+    # the learner's diagnostics, averaged over the env steps since the previous evaluation
+    diag: dict = field(default_factory=lambda: {"steps": []})
     wall: float = 0.0
+
+
+DIAG_KEYS = {
+    "losses/critic": "critic_loss",
+    "charts/q_mean": "q_mean",
+    "losses/actor": "actor_loss",
+    "charts/entropy": "entropy",
+    "charts/alpha": "alpha",
+    "charts/bc_weight": "bc_weight",
+}
+
+
+class DiagMeter:
+    """Running sums of the update's diagnostics (tensors: no host sync until ``flush``)."""
+
+    def __init__(self):
+        self.sums: dict = {}
+        self.n = 0
+
+    def add(self, info: dict) -> None:
+        for k, name in DIAG_KEYS.items():
+            if k in info:
+                v = info[k].detach().float()
+                self.sums[name] = self.sums[name] + v if name in self.sums else v.clone()
+        self.n += 1
+
+    def flush(self, diag: dict, step: int) -> dict | None:
+        if self.n == 0:
+            return None
+        means = {k: float(v) / self.n for k, v in self.sums.items()}
+        diag["steps"].append(step)
+        for k, v in means.items():
+            diag.setdefault(k, []).append(v)
+        self.sums, self.n = {}, 0
+        return means
 
 
 class EpisodeTape:
@@ -115,6 +154,8 @@ def train_arm(
     intervener = Intervener(cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_dist)
     res, start = ArmResult(), 0
     policy = TorchPolicy(sac.actor, sac.gen)
+    meter = DiagMeter()
+    ep_iv = False  # the expert drove in the current episode
     t0 = time.perf_counter()
 
     def evaluate(step: int) -> None:
@@ -124,13 +165,16 @@ def train_arm(
         c["dist"].append(r.mean_dist)
         c["success_rate"].append(r.success_rate)
         c["interventions"].append(res.interventions)
+        c.setdefault("episodes", []).append(res.episodes)
+        c.setdefault("iv_episodes", []).append(res.iv_episodes)
+        means = meter.flush(res.diag, step)
         if r.mean_dist < res.best_dist:  # strict: ties keep the earlier (cheaper) checkpoint
             res.best_dist, res.best_step = r.mean_dist, step
             res.best_actor = copy.deepcopy(sac.actor.state_dict())
         if step > 0 and r.mean_dist < res.online_best_dist:
             res.online_best_dist, res.online_best_step = r.mean_dist, step
             res.online_best_actor = copy.deepcopy(sac.actor.state_dict())
-        hooks.on_eval(arm, step, r)
+        hooks.on_eval(arm, step, r, diag=means)
 
     def save(step: int, obs: np.ndarray, done: bool) -> None:
         snap = {
@@ -143,6 +187,7 @@ def train_arm(
             "env": tape.state(),
             "rng": rng.bit_generator.state,
             "intervener": intervener.state(),
+            "ep_iv": ep_iv,
             "result": dataclasses.asdict(res) | {"wall": res.wall + time.perf_counter() - t0},
         }
         atomic_torch_save(state_path, snap)
@@ -157,6 +202,7 @@ def train_arm(
             tape.restore(snap["env"], obs)
             rng.bit_generator.state = snap["rng"]
             intervener.load(snap["intervener"])
+            ep_iv = bool(snap["ep_iv"])
             res = ArmResult(**snap["result"])
             start = int(snap["step"])
             check_state_finite(sac, state_path)
@@ -176,6 +222,7 @@ def train_arm(
         if by_expert:
             action = np.asarray(expert.act(obs), dtype=np.float32)
             res.interventions += 1
+            ep_iv = True
         elif step <= learning_starts:
             action = rng.uniform(-1.0, 1.0, act_dim).astype(np.float32)
         else:
@@ -192,6 +239,9 @@ def train_arm(
         if term or trunc:
             obs, _ = tape.reset()
             intervener.reset()
+            res.episodes += 1
+            res.iv_episodes += int(ep_iv)
+            ep_iv = False
 
         if step > learning_starts:
             for k in range(cfg.utd):
@@ -200,6 +250,7 @@ def train_arm(
                 if cfg.actor_objective == "sac_bc" and replay.n_corr > 0 and k == cfg.utd - 1:
                     corr_batch = replay.sample_corrections(cfg.batch_size)
                 info_u = sac.update(batch, update_actor=k == cfg.utd - 1, corr_batch=corr_batch)
+            meter.add(info_u)
         if step % cfg.eval_interval == 0 or step == budget:
             if step > learning_starts:
                 check_finite(info_u, arm, step)

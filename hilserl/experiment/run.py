@@ -111,7 +111,9 @@ def _locked_run(cfg: RunConfig, spec: TaskSpec, dims: Dims, out: Path) -> dict:
 
 def scratch_arm(cfg: RunConfig, spec: TaskSpec, dims: Dims, hooks: Hooks, val) -> ArmResult:
     """The from-scratch arm: fresh networks, empty replay, random warm-up. Needs neither the
-    corrections nor the prior, so it can run beside them."""
+    corrections nor the prior, so it can run beside them. It runs its own setting
+    (``RunConfig.scratch_config``: SAC's usual log-std, --scratch-set overrides)."""
+    cfg = cfg.scratch_config()
     actor, critic = make_nets(cfg, dims, "scratch/init")
     gen = torch_gen(cfg.seed, "scratch/sample", cfg.device)
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), gen)
@@ -259,9 +261,11 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
         else:
             results["scratch"] = _wait(scratch_job, hooks)
             hooks.stop_children(interrupted=False)  # its work is done: shut its pool down
-            curve = results["scratch"].curve
+            curve, diag = results["scratch"].curve, results["scratch"].diag
+            at = {s: i for i, s in enumerate(diag["steps"])}
             for s, d, sr in zip(curve["steps"], curve["dist"], curve["success_rate"], strict=True):
-                hooks.on_eval("scratch", s, EvalResult(np.array([d]), np.zeros(1), 1.0), sr)
+                dg = {k: v[at[s]] for k, v in diag.items() if k != "steps"} if s in at else None
+                hooks.on_eval("scratch", s, EvalResult(np.array([d]), np.zeros(1), 1.0), sr, dg)
     for arm, r in results.items():
         wall[arm] = r.wall
 
@@ -270,15 +274,16 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     tests: dict[str, dict] = {"prior": eval_dict(prior_test)}
     budgets = {"hil": cfg.hil_steps, "scratch": cfg.scratch_steps}
     for arm, r in results.items():
+        acfg = cfg.scratch_config() if arm == "scratch" else cfg  # its own architecture
         for which, sd in (("best", r.best_actor), ("final", r.final_actor),
                           ("online", r.online_best_actor)):  # fmt: skip
-            pol, _ = make_nets(cfg, dims, "eval/shell")
+            pol, _ = make_nets(acfg, dims, "eval/shell")
             pol.load_state_dict(sd)
             tests[f"{arm}_{which}"] = eval_dict(test(TorchPolicy(pol)))
             if which != "online":
                 step = r.best_step if which == "best" else budgets[arm]
                 name = f"{arm}_actor.pt" if which == "best" else f"{arm}_final_actor.pt"
-                atomic_torch_save(out / name, actor_checkpoint(pol, cfg, {"online_step": step}))
+                atomic_torch_save(out / name, actor_checkpoint(pol, acfg, {"online_step": step}))
     wall["final_eval"] = time.perf_counter() - t
     val.close()
     test.close()
@@ -301,7 +306,8 @@ def _artefacts(cfg, spec, dims, m, results, tests, hooks, out: Path, seeds) -> N
         rates |= {arm: tests[f"{arm}_best"]["success_rate"] for arm in results}
         hooks.rec.log_final(rates)
         for arm in results:
-            pol, _ = make_nets(cfg, dims, "eval/shell")
+            acfg = cfg.scratch_config() if arm == "scratch" else cfg
+            pol, _ = make_nets(acfg, dims, "eval/shell")
             pol.load_state_dict(results[arm].best_actor)
             env = spec.make_env(cfg.success_radius)
             hooks.rec.log_rollout(arm, env, TorchPolicy(pol), seeds["test"].start)

@@ -286,7 +286,13 @@ _PUSH = {
     "budgets": Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000),
     # `benchmarks/push_calibration.py`; `hilserl tasks --measure N` re-measures (tested)
     "calibration": {"random_final": 0.1298, "expert_final": 0.0021, "bc60_success": 0.31},
-}
+    # measured on seeds 0-2 (README, "The push task"); a plain `hilserl run --env` runs it
+    "recommended": (
+        "--utd", "2", "--actor-objective", "sac_bc", "--gamma", "0.97", "--symmetric",
+        "--layer-norm", "--interventions",
+    ),
+    "default_preset": "recommended",
+}  # fmt: skip
 SPEC = TaskSpec(
     name="pusher_push",
     env_id=ENV_ID,

@@ -58,6 +58,9 @@ class TaskSpec:
     obs_scale: tuple[float, ...] | None = None
     budgets: Budgets = field(default_factory=Budgets)
     recommended: tuple[str, ...] = ()  # `hilserl run` flags of the task's recommended setting
+    # the preset a plain `hilserl run --env <task>` uses: "reference" (the flag defaults, the
+    # reference chapter's setting) or "recommended" (the flags above, given flags win)
+    default_preset: str = "reference"
     calibration: Mapping[str, float] = field(default_factory=dict)  # documented, tested figures
     description: str = ""
 

@@ -1,0 +1,147 @@
+"""The online phase's options (issue: the online phase on push): AWAC's log-likelihood form, the
+entropy-consistent prior, the scratch arm's own setting, per-task presets, ledgers of one arm."""
+
+import json
+
+import pytest
+import torch
+
+from hilserl import cli, tasks
+from hilserl.awac import AWACConfig, awac_actor_loss, squashed_log_prob, train_prior
+from hilserl.config import RunConfig, parse_overrides
+from hilserl.experiment.build import awac_config
+from hilserl.nets import Actor, EnsembleCritic
+from hilserl.replay import Replay
+
+
+def gen(seed=0):
+    return torch.Generator().manual_seed(seed)
+
+
+def test_squashed_log_prob_matches_the_actors_own_for_its_samples():
+    actor = Actor(5, 2, (16,), log_std_init=-0.5, gen=gen())
+    obs = torch.randn(64, 5, generator=gen(1))
+    a, logp, _ = actor(obs, gen(2))
+    assert torch.allclose(squashed_log_prob(actor, obs, a), logp, atol=2e-3)
+
+
+def _expert_replay(n=512):
+    rp = Replay(5, 2, n, 0, seed=0)
+    obs = torch.randn(n, 5, generator=gen(3))
+    act = torch.tanh(obs[:, :2])  # a deterministic "expert"
+    z = torch.zeros(n)
+    rp.add_corrections(obs, act, z, obs, z, z)
+    return rp, obs, act
+
+
+def test_loglik_awac_learns_the_log_std_and_mse_does_not():
+    rp, obs, act = _expert_replay()
+    for loss in ("mse", "loglik"):
+        actor = Actor(5, 2, (32,), log_std_init=-1.0, gen=gen())
+        critic = EnsembleCritic(5, 2, 2, (32,), gen=gen())
+        with torch.no_grad():
+            ll0 = float(squashed_log_prob(actor, obs, act).mean())
+            err0 = float((torch.tanh(actor.dist_params(obs)[0]) - act).pow(2).mean())
+        train_prior(rp, actor, critic, AWACConfig(steps=150, loss=loss), gen(4))
+        with torch.no_grad():
+            mean, log_std = actor.dist_params(obs)
+            ll = float(squashed_log_prob(actor, obs, act).mean())
+        moved = abs(float(log_std.mean()) + 1.0)
+        if loss == "mse":
+            assert float((torch.tanh(mean) - act).pow(2).mean()) < 0.7 * err0  # it fits
+            assert moved < 0.01  # but its log-std head gets no gradient
+        else:
+            assert moved > 0.1 and ll > ll0 + 1.0  # the likelihood of the expert's actions rises
+
+
+def test_awac_loss_is_validated():
+    rp, _, _ = _expert_replay(64)
+    actor, critic = Actor(5, 2, (8,), gen=gen()), EnsembleCritic(5, 2, 2, (8,), gen=gen())
+    with pytest.raises(ValueError, match="loss"):
+        train_prior(rp, actor, critic, AWACConfig(steps=1, loss="l2"), gen())
+    b = rp.sample_corrections(8)
+    assert awac_actor_loss(actor, critic, b, 1.0, 20.0, "loglik")[0].isfinite()
+
+
+def test_entropy_consistent_prior_uses_the_online_alpha():
+    cfg = RunConfig(alpha=0.05).resolved()
+    assert awac_config(cfg).alpha == 0.0  # the reference prior: hard Q
+    cfg = RunConfig(alpha=0.05, prior_entropy=True).resolved()
+    assert awac_config(cfg).alpha == 0.05
+
+
+def test_scratch_arm_has_its_own_setting():
+    cfg = RunConfig(utd=4, symmetric=True, scratch_set=["utd=2", "auto_alpha=true"]).resolved()
+    sc = cfg.scratch_config()
+    assert sc.log_std_init == 0.0 and cfg.log_std_init == -3.0
+    assert sc.utd == 2 and sc.auto_alpha and not cfg.auto_alpha
+    assert parse_overrides(["hidden=64,64", "target_subset=none"]) == {
+        "hidden": [64, 64],
+        "target_subset": None,
+    }
+    for bad in (["symmetric=true"], ["utd"], ["utd=x"], ["auto_alpha=maybe"], ["lr=nan"]):
+        with pytest.raises(ValueError, match="--scratch-set"):
+            RunConfig(scratch_set=bad).validate()
+    with pytest.raises(ValueError, match="--scratch-set utd"):
+        RunConfig(scratch_set=["utd=0"]).validate()
+
+
+def _parse(*argv):
+    parser = cli.build_parser()
+    return cli.apply_preset(parser, list(argv), parser.parse_args(list(argv)))
+
+
+def test_push_runs_its_recommended_preset_and_given_flags_win():
+    spec = tasks.get("pusher_push")
+    assert spec.default_preset == "recommended" and spec.recommended
+    ns = _parse("run", "--env", "hilserl/PusherPush-v0")
+    assert ns.preset == "recommended"
+    expect = _parse("run", "--preset", "reference", *spec.recommended)
+    for f in ("utd", "gamma", "symmetric", "layer_norm", "interventions", "actor_objective"):
+        assert getattr(ns, f) == getattr(expect, f), f
+    # a flag given on the command line wins over the preset's
+    assert _parse("run", "--env", "pusher_push", "--utd", "1").utd == 1
+    assert _parse("run", "--env", "pusher_push", "--no-interventions").interventions is False
+    # reference: the flag defaults, whatever the task recommends
+    ref = _parse("run", "--env", "pusher_push", "--preset", "reference")
+    assert ref.preset == "reference" and ref.utd == RunConfig().utd
+    # reach keeps reproducing the reference chapter by default
+    assert _parse("run").preset == "reference" and _parse("run").utd == 1
+    # sweeps take the preset too
+    assert _parse("sweep", "--env", "pusher_push").utd == [expect.utd]
+
+
+def test_bad_preset_is_one_line(hilserl_cmd, tmp_path):
+    import subprocess
+
+    p = subprocess.run(
+        [*hilserl_cmd, "run", "--preset", "fast", "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
+    assert p.returncode == 2 and "--preset" in p.stderr and "Traceback" not in p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_ledger_of_runs_with_one_arm(tmp_path):
+    """An ablation that ran HIL-SERL only (--arms hil) has a ledger without invented rows."""
+    from eval.ledger import build_ledger, to_terminal
+
+    curve = {"steps": [0, 100, 200], "dist": [0.1, 0.08, 0.06], "success_rate": [0.2, 0.3, 0.5],
+             "interventions": [0, 10, 15]}  # fmt: skip
+    run = {"seed": 0, "env_id": "hilserl/PusherPush-v0", "threshold": 0.05,
+           "success_radius": 0.05, "n_pooled": 30, "hil_steps": 200, "scratch_steps": 200,
+           "corr_episodes": 60, "prior_eval_dist": 0.1, "prior_test_dist": 0.1,
+           "prior_successes": 6, "curves": {"hil": curve}, "eval_interval": 100,
+           "hil_steps_to_threshold": None, "hil_best_dist": 0.06, "hil_best_step": 200,
+           "hil_final_dist": 0.06, "hil_successes": 15, "hil_final_successes": 15,
+           "arm_settings": {"hil": "UTD 4, interventions"}}  # fmt: skip
+    ledger = build_ledger([run])
+    g = ledger["groups"][0]
+    assert {r["arm"] for r in g["rows"]} == {"prior", "hil"} and g["diffs"] == []
+    (vp,) = g["vs_prior"]
+    assert vp["diff"] == pytest.approx(0.3) and vp["excludes_zero"]
+    assert vp["worst_later_eval"] == 0.5 and vp["prior_eval"] == 0.2  # only evals after 100
+    text = to_terminal(ledger)
+    assert "HIL-SERL: UTD 4, interventions" in text and "scratch" not in text
+    json.dumps(ledger)
