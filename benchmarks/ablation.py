@@ -66,10 +66,11 @@ PUSH_VARIANTS = {
 VARIANT_SETS = {"pusher_push": PUSH_VARIANTS, "pusher_push_sparse": PUSH_VARIANTS}
 
 
-def variant_config(flags: list[str], env: str = "pusher_reach") -> RunConfig:
+def variant_config(flags: list[str], env: str = "") -> RunConfig:
     from hilserl.cli import apply_preset
 
-    argv = ["run", "--env", env, "--arms", "hil", "--quiet", *flags]
+    # the task as the user spelled it (runs record it; reach: the default id, as its sweeps)
+    argv = ["run", *(["--env", env] if env else []), "--arms", "hil", "--quiet", *flags]
     parser = build_parser()
     return _config(RunConfig, apply_preset(parser, argv, parser.parse_args(argv)))
 
@@ -78,13 +79,13 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--env", default="pusher_reach", help="a suite task")
+    p.add_argument("--env", default="", help="a suite task (default: pusher_reach)")
     p.add_argument("--out", default="", help="default runs/ablation (reach), runs/ablation_<task>")
     p.add_argument("--only", nargs="+", default=None)
     args = p.parse_args(argv)
     from hilserl import tasks
 
-    task = tasks.get(args.env).name
+    task = tasks.get(args.env or "pusher_reach").name
     variants = VARIANT_SETS.get(task, VARIANTS)
     names = args.only or list(variants)
     unknown = [n for n in names if n not in variants]

@@ -17,6 +17,7 @@ import argparse
 import statistics
 import sys
 import time
+from pathlib import Path
 
 import torch
 
@@ -35,7 +36,7 @@ class SB3Policy:
         return self.model.predict(obs, deterministic=deterministic)[0]
 
 
-def train_and_grade(spec, seed: int, steps: int, learning_starts: int) -> dict:
+def train_and_grade(spec, seed: int, steps: int, learning_starts: int, save: str = "") -> dict:
     from stable_baselines3 import SAC
 
     env = spec.make_env()
@@ -45,6 +46,9 @@ def train_and_grade(spec, seed: int, steps: int, learning_starts: int) -> dict:
     t0 = time.perf_counter()
     model.learn(total_timesteps=steps, progress_bar=False)
     wall = time.perf_counter() - t0
+    if save:  # `hilserl grade --policy DIR/seedS.zip` grades the same model again
+        Path(save).mkdir(parents=True, exist_ok=True)
+        model.save(Path(save) / f"seed{seed}.zip")
     test = Evaluator(spec, seed_sets(RunConfig(env_id=spec.env_id).resolved(spec))["test"])
     r = test(SB3Policy(model))
     test.close()
@@ -58,13 +62,14 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--steps", type=int, default=None, help="online steps [task scratch budget]")
     p.add_argument("--json", default="", help="also write the results here")
+    p.add_argument("--save", default="", help="save each seed's model as DIR/seed<S>.zip")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     spec = tasks.get(a.env)
     steps = a.steps or spec.budgets.scratch_steps
     rows = []
     for seed in a.seeds:
-        row = train_and_grade(spec, seed, steps, spec.budgets.learning_starts)
+        row = train_and_grade(spec, seed, steps, spec.budgets.learning_starts, a.save)
         lo, hi = wilson_interval(row["successes"], row["n"])
         print(f"SB3 SAC, {spec.name}, seed {seed}, {steps:,} steps: success "
               f"{row['successes']}/{row['n']} [{lo:.2f}, {hi:.2f}], mean final distance "

@@ -38,6 +38,17 @@ def _pooled(runs: list[dict], key: str) -> tuple[int, int]:
     return sum(r[key] for r in runs), sum(r["n_pooled"] for r in runs)
 
 
+def _iv_rates(run: dict) -> tuple[float, float] | None:
+    """The intervention rate (expert steps per online step) in the first and last eval interval."""
+    c = run["curves"].get("hil") or {}
+    iv, steps = c.get("interventions") or [], c.get("steps") or []
+    if len(iv) < 2 or iv[-1] == 0:
+        return None
+    first = (iv[1] - iv[0]) / max(steps[1] - steps[0], 1)
+    last = (iv[-1] - iv[-2]) / max(steps[-1] - steps[-2], 1)
+    return first, last
+
+
 def variant_row(name: str, runs: list[dict]) -> dict:
     thr = runs[0]["threshold"]
     kp, n = _pooled(runs, "prior_successes")
@@ -58,6 +69,7 @@ def variant_row(name: str, runs: list[dict]) -> dict:
         "worst_online_dist": max(r["hil_online_max_dist"] for r in runs),
         "collapsed_seeds": sum(r["hil_online_max_dist"] >= thr for r in runs),
         "interventions": sum(r.get("interventions", 0) for r in runs),
+        "iv_rates": [x for x in map(_iv_rates, runs) if x is not None],
         "hil_wall_s": statistics.fmean(r["wall_clock"]["hil"] for r in runs),
         "per_seed_final": [f"{r['hil_final_successes']}/{r['n_pooled']}" for r in runs],
     }
@@ -82,6 +94,13 @@ def _steps(v) -> str:
     return "/".join("-" if s is None else f"{s // 1000}k" if s else "0" for s in v)
 
 
+def _rates(rates) -> str:
+    if not rates:
+        return "-"
+    first, last = (statistics.fmean(x[i] for x in rates) for i in (0, 1))
+    return f"{first:.2f}->{last:.2f}"
+
+
 COLUMNS = [
     ("variant", lambda r: r["variant"]),
     ("N", lambda r: str(r["n"])),
@@ -96,6 +115,7 @@ COLUMNS = [
     ("worst d", lambda r: f"{r['worst_online_dist']:.3f}"),
     ("steps-to-thr", lambda r: _steps(r["steps_to_threshold"])),
     ("interv.", lambda r: str(r["interventions"])),
+    ("iv rate first->last", lambda r: _rates(r["iv_rates"])),
     ("HIL s", lambda r: f"{r['hil_wall_s']:.0f}"),
     ("scratch", lambda r: _succ(r["scratch"]) if "scratch" in r else "-"),
 ]  # fmt: skip
@@ -104,7 +124,9 @@ LEGEND = (
     "success at the success radius on held-out test seeds, pooled over seeds (k of N, Wilson 95%);"
     " final/best online = the last policy / the best checkpoint after step 0; final - prior ="
     " Newcombe 95% CI (* excludes zero); d = mean final distance (m); worst d = highest online"
-    " eval distance on any seed (>= threshold is a collapse); steps-to-thr per seed; HIL s ="
+    " eval distance on any seed (>= threshold is a collapse); steps-to-thr per seed; interv. ="
+    " expert steps taken online, all seeds (each one an online sample); iv rate = expert steps per"
+    " online step in the first and last eval interval, mean over seeds; HIL s ="
     " mean wall-clock of the online phase"
 )
 

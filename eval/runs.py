@@ -64,7 +64,10 @@ def check_comparable(runs: list[dict]) -> None:
         dup = sorted({s for s in seeds if seeds.count(s) > 1})
         raise ValueError(f"seed {dup[0]} appears twice: {[r.get('run_dir') for r in runs]}")
     for key in POOLED_ALIKE:
-        values = {json.dumps(r.get(key)) for r in runs}
+        # the task by its suite name where a run recorded it: `--env pusher_push` and
+        # `--env hilserl/PusherPush-v0` are one task
+        values = {json.dumps(r.get("task", r.get(key)) if key == "env_id" else r.get(key))
+                  for r in runs}  # fmt: skip
         if len(values) > 1:
             raise ValueError(
                 f"runs differ in {key} ({', '.join(sorted(values))}); report them separately"

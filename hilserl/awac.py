@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import torch
 from torch.nn import functional as F
 
-from hilserl.nets import Actor, EnsembleCritic, polyak_
+from hilserl.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
 from hilserl.optim import flat_adam
 from hilserl.replay import Batch, Replay
 
@@ -60,7 +60,8 @@ def td_target(
         next_a, next_logp, _ = actor(batch.next_obs, gen)
         q = critic_target(batch.next_obs, next_a)
         if subset is not None and subset < q.shape[0]:
-            q = q[torch.randperm(q.shape[0], generator=gen)[:subset]]
+            # drawn on the generator's device: a CUDA generator cannot fill a CPU tensor
+            q = q[torch.randperm(q.shape[0], generator=gen, device=gen.device)[:subset]]
         v = q.min(0).values - alpha * next_logp
         return batch.reward + gamma * (1.0 - batch.terminated) * v
 
@@ -77,13 +78,11 @@ def critic_loss(
     return (q - target.unsqueeze(0)).pow(2).mean(1).sum(), q.detach().mean()
 
 
-def squashed_log_prob(actor: Actor, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+def log_likelihood(actor: Actor, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     """log pi(action | obs) under the tanh-squashed Gaussian, for given actions in [-1, 1]."""
     mean, log_std = actor.dist_params(obs)
-    a = action.clamp(-1.0 + _SQUASH_EPS, 1.0 - _SQUASH_EPS)
-    u = torch.atanh(a)
-    normal = torch.distributions.Normal(mean, log_std.exp())
-    return (normal.log_prob(u) - torch.log1p(-a.pow(2))).sum(-1)
+    u = torch.atanh(action.clamp(-1.0 + _SQUASH_EPS, 1.0 - _SQUASH_EPS))
+    return squashed_log_prob(u, (u - mean) / log_std.exp(), log_std)
 
 
 def awac_actor_loss(
@@ -107,7 +106,7 @@ def awac_actor_loss(
         )
         w = torch.exp(adv / beta).clamp(max=max_weight)
     if loss == "loglik":
-        return -(w * squashed_log_prob(actor, batch.obs, batch.action)).mean(), w
+        return -(w * log_likelihood(actor, batch.obs, batch.action)).mean(), w
     mse = F.mse_loss(pi_det, batch.action, reduction="none").sum(-1)
     return (w * mse).mean(), w
 

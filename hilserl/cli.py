@@ -19,6 +19,8 @@ from hilserl.commands import (  # noqa: F401  (_config: tests and benchmarks bui
     _config,
     cmd_baseline,
     cmd_export,
+    cmd_export_onnx,
+    cmd_grade,
     cmd_render,
     cmd_report,
     cmd_run,
@@ -110,7 +112,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(fn=cmd_baseline)
 
     rep = sub.add_parser("report", help="ledgers and figures from finished run directories")
-    rep.add_argument("dirs", nargs="+", help="run directories, or folders holding them")
+    rep.add_argument("dirs", nargs="*", help="run directories, or folders holding them")
     rep.add_argument("--out", default="", help="report folder (default DIR/report)")
     rep.add_argument(
         "--ablation",
@@ -118,7 +120,40 @@ def build_parser() -> argparse.ArgumentParser:
         help="each DIR is one variant's folder of seed runs: the online fine-tuning "
         "ablation table (online policy vs the prior alone)",
     )
+    rep.add_argument(
+        "--leaderboard", default="", metavar="FILE", help="print a `hilserl grade` leaderboard"
+    )
     rep.set_defaults(fn=cmd_report)
+
+    g = sub.add_parser(
+        "grade",
+        help="any policy on a task's held-out test seeds: success with its Wilson CI",
+        description="Grade any policy on a task's held-out test seeds (the seeds every "
+        "hilserl run reports its success on), with the ledgers' intervals.",
+    )
+    g.add_argument("--env", dest="env_id", default="pusher_reach", help="task (name or id)")
+    g.add_argument(
+        "--policy",
+        required=True,
+        help="a run directory or actor .pt, module:attr (act(obs) -> action), an .onnx file, "
+        "an SB3 .zip, expert or random",
+    )
+    g.add_argument("--against", default="", help="a second policy: the Newcombe difference CI")
+    g.add_argument("--episodes", type=int, default=None, help="test episodes [task default]")
+    g.add_argument("--name", default="", help="the policy's name on the leaderboard")
+    g.add_argument("--json", default="", metavar="FILE", help="write the grade here")
+    g.add_argument("--leaderboard", default="", metavar="FILE", help="append it here (JSONL)")
+    g.set_defaults(fn=cmd_grade)
+
+    x = sub.add_parser(
+        "export", help="a run's actor as an ONNX graph (pip install 'hilserl[onnx]')"
+    )
+    x.add_argument("--run", required=True, help="a finished run directory")
+    x.add_argument("--policy", default="hil", choices=["hil", "scratch", "prior"])
+    x.add_argument("--final", action="store_true", help="the final online actor, not the best")
+    x.add_argument("--out", required=True, help="output .onnx file")
+    x.add_argument("--force", action="store_true", help="overwrite --out")
+    x.set_defaults(fn=cmd_export_onnx)
 
     s = sub.add_parser(
         "sweep",

@@ -88,6 +88,15 @@ def cmd_report(ns: argparse.Namespace) -> int:
     from eval.runs import find_runs
     from hilserl.report import write_report
 
+    if ns.leaderboard:
+        from hilserl.grade import leaderboard_table, read_leaderboard
+
+        if not Path(ns.leaderboard).is_file():
+            raise CliError(f"no such leaderboard: {ns.leaderboard}")
+        print(leaderboard_table(read_leaderboard(ns.leaderboard)), end="")
+        return 0
+    if not ns.dirs:
+        raise CliError("give run directories (or --leaderboard FILE)")
     dirs = [Path(d) for d in ns.dirs]
     missing = [str(d) for d in dirs if not d.is_dir()]
     if missing:
@@ -109,6 +118,51 @@ def cmd_report(ns: argparse.Namespace) -> int:
     paths = write_report(dirs, out)
     print(paths["txt"].read_text(), end="")
     print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
+    return 0
+
+
+def cmd_grade(ns: argparse.Namespace) -> int:
+    from hilserl import tasks
+    from hilserl.grade import append_leaderboard, compare, grade, load_graded_policy, summary
+    from hilserl.io import atomic_write_json
+
+    spec = tasks.get(ns.env_id)
+    for f in (ns.json, ns.leaderboard):
+        if f and not Path(f).parent.is_dir():
+            raise CliError(f"no such folder for {f}")
+    g = grade(spec, load_graded_policy(ns.policy, spec), ns.episodes, ns.name or ns.policy)
+    if ns.against:
+        other = grade(spec, load_graded_policy(ns.against, spec), ns.episodes, ns.against)
+        g["comparison"] = compare(g, other)
+    print(summary(g))
+    if ns.json:
+        atomic_write_json(ns.json, g)
+    if ns.leaderboard:
+        append_leaderboard(ns.leaderboard, g)
+        print(f"appended to {ns.leaderboard}")
+    return 0
+
+
+def cmd_export_onnx(ns: argparse.Namespace) -> int:
+    from hilserl.onnx_export import export_actor, task_observations
+    from hilserl.policies import load_actor, run_task
+
+    spec = run_task(ns.run)
+    out = Path(ns.out)
+    if out.suffix != ".onnx":
+        raise CliError(f"--out must end in .onnx, got {out}")
+    if out.exists() and not ns.force:
+        raise CliError(f"{out} exists; pass --force to overwrite it")
+    name = f"{ns.policy}_final_actor.pt" if ns.final and ns.policy != "prior" else (
+        f"{ns.policy}_actor.pt")  # fmt: skip
+    path = Path(ns.run) / name
+    if not path.is_file():
+        raise CliError(f"{path} not found (is the run finished, with that arm?)")
+    actor = load_actor(path)
+    diff = export_actor(actor, out, task_observations(spec))
+    print(f"wrote {out}: {spec.name} {ns.policy} actor ({path.name}), max abs difference "
+          f"{diff:.1e} against torch on 1,000 task observations")  # fmt: skip
+    print(f"  grade it: hilserl grade --env {spec.env_id} --policy {out}")
     return 0
 
 

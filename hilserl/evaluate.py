@@ -14,6 +14,18 @@ import numpy as np
 from hilserl.tasks import TaskSpec, get
 
 
+class EpisodeError(Exception):
+    """Raised by a batched policy wrapper for one row of the batch (``row``: its index)."""
+
+    def __init__(self, row: int, message: str):
+        super().__init__(message)
+        self.row = row
+
+
+class PolicyError(ValueError):
+    """A policy failed during evaluation: one line naming the episode (its seed) and step."""
+
+
 @dataclass
 class EvalResult:
     final_dist: np.ndarray  # (N,) the task's metric at each episode's last step
@@ -61,12 +73,10 @@ class Evaluator:
         returns = np.zeros(n)
         final = np.full(n, np.nan)
         success = np.zeros(n, dtype=bool)
+        act_shape = self.envs[0].action_space.shape
+        step = 0
         while not done.all():
-            actions = np.asarray(policy.act(obs, deterministic=deterministic), dtype=np.float32)
-            if not np.isfinite(actions).all():
-                raise FloatingPointError(
-                    "the policy produced a non-finite action during evaluation"
-                )
+            actions = self._act(policy, obs, deterministic, step, act_shape)
             for i in np.flatnonzero(~done):
                 o, r, term, trunc, info = self.envs[i].step(actions[i])
                 obs[i] = o
@@ -77,7 +87,37 @@ class Evaluator:
                     success[i] = self.spec.read_success(info, self.success_radius)
             if on_step is not None:
                 on_step(self.envs)
+            step += 1
         return EvalResult(final, returns, self.success_radius, success)
+
+    def _act(self, policy, obs, deterministic: bool, step: int, act_shape) -> np.ndarray:
+        """The batch's actions, or a PolicyError naming the episode and step that failed."""
+        where = f"at step {step}"
+        try:
+            actions = policy.act(obs, deterministic=deterministic)
+        except EpisodeError as e:
+            raise PolicyError(f"episode seed {self.seeds[e.row]}, {where}: {e}") from None
+        except Exception as e:  # a policy of anyone's: report it, whatever it raised
+            msg = str(e).splitlines()[0][:200] if str(e) else ""
+            raise PolicyError(
+                f"the policy raised {type(e).__name__} {where} (batched over the episodes): {msg}"
+            ) from None
+        try:
+            actions = np.asarray(actions, dtype=np.float32)
+        except (TypeError, ValueError):
+            raise PolicyError(f"the policy returned a non-numeric action {where}") from None
+        if actions.shape != (len(obs), *act_shape):
+            raise PolicyError(
+                f"the policy returned actions of shape {actions.shape} {where}; expected "
+                f"{(len(obs), *act_shape)} (one {act_shape} action per episode)"
+            )
+        bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
+        if bad.size:
+            raise PolicyError(
+                f"episode seed {self.seeds[bad[0]]}, {where}: the policy returned a non-finite "
+                f"action {actions[bad[0]].tolist()}"
+            )
+        return actions
 
     def close(self) -> None:
         for e in self.envs:

@@ -3,6 +3,7 @@
 import copy
 import math
 
+import numpy as np
 import pytest
 import torch
 from torch.distributions import Normal, TransformedDistribution
@@ -250,3 +251,37 @@ def test_flat_adam_matches_torch_adam_and_survives_module_zero_grad():
             opt.step()
     for pa, pb in zip(a.parameters(), b.parameters(), strict=True):
         assert torch.allclose(pa, pb, atol=1e-5), (pa - pb).abs().max()
+
+
+def test_every_random_draw_is_made_on_its_generators_device(monkeypatch):
+    """The CUDA path, checked on CPU: each draw names the device its generator lives on (a CUDA
+    generator cannot fill a CPU tensor; `randperm` without `device=` crashed with
+    --target-subset on CUDA)."""
+    import hilserl.awac as awac_mod
+    from hilserl.replay import Replay
+
+    seen = []
+    for name in ("randperm", "randint", "randn"):
+        real = getattr(torch, name)
+
+        def spy(*a, _real=real, _name=name, **kw):
+            g = kw.get("generator")
+            if g is not None:
+                seen.append(_name)
+                assert kw.get("device") is not None and torch.device(kw["device"]) == g.device
+            return _real(*a, **kw)
+
+        monkeypatch.setattr(torch, name, spy)
+    actor = Actor(4, 2, (8,), gen=gen())
+    critic = EnsembleCritic(4, 2, 4, (8,), gen=gen())
+    rp = Replay(4, 2, 16, 16, seed=0)
+    z = torch.zeros(16)
+    x = torch.randn(16, 4)
+    rp.add_corrections(x, torch.zeros(16, 2), z, x, z, z)
+    for i in range(16):
+        rp.add(x[i].numpy(), np.zeros(2, np.float32), 0.0, x[i].numpy(), False, False)
+    b = rp.sample(8, 0.5)
+    rp.sample(8)
+    rp.sample_corrections(8)
+    awac_mod.td_target(actor, critic, b, 0.99, gen(), 0.01, subset=2)
+    assert {"randperm", "randint", "randn"} <= set(seen)

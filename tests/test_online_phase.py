@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from hilserl import cli, tasks
-from hilserl.awac import AWACConfig, awac_actor_loss, squashed_log_prob, train_prior
+from hilserl.awac import AWACConfig, awac_actor_loss, log_likelihood, train_prior
 from hilserl.config import RunConfig, parse_overrides
 from hilserl.experiment.build import awac_config
 from hilserl.nets import Actor, EnsembleCritic
@@ -18,11 +18,11 @@ def gen(seed=0):
     return torch.Generator().manual_seed(seed)
 
 
-def test_squashed_log_prob_matches_the_actors_own_for_its_samples():
+def test_log_likelihood_matches_the_actors_own_for_its_samples():
     actor = Actor(5, 2, (16,), log_std_init=-0.5, gen=gen())
     obs = torch.randn(64, 5, generator=gen(1))
     a, logp, _ = actor(obs, gen(2))
-    assert torch.allclose(squashed_log_prob(actor, obs, a), logp, atol=2e-3)
+    assert torch.allclose(log_likelihood(actor, obs, a), logp, atol=2e-3)
 
 
 def _expert_replay(n=512):
@@ -40,12 +40,12 @@ def test_loglik_awac_learns_the_log_std_and_mse_does_not():
         actor = Actor(5, 2, (32,), log_std_init=-1.0, gen=gen())
         critic = EnsembleCritic(5, 2, 2, (32,), gen=gen())
         with torch.no_grad():
-            ll0 = float(squashed_log_prob(actor, obs, act).mean())
+            ll0 = float(log_likelihood(actor, obs, act).mean())
             err0 = float((torch.tanh(actor.dist_params(obs)[0]) - act).pow(2).mean())
         train_prior(rp, actor, critic, AWACConfig(steps=150, loss=loss), gen(4))
         with torch.no_grad():
             mean, log_std = actor.dist_params(obs)
-            ll = float(squashed_log_prob(actor, obs, act).mean())
+            ll = float(log_likelihood(actor, obs, act).mean())
         moved = abs(float(log_std.mean()) + 1.0)
         if loss == "mse":
             assert float((torch.tanh(mean) - act).pow(2).mean()) < 0.7 * err0  # it fits
@@ -145,3 +145,24 @@ def test_ledger_of_runs_with_one_arm(tmp_path):
     text = to_terminal(ledger)
     assert "HIL-SERL: UTD 4, interventions" in text and "scratch" not in text
     json.dumps(ledger)
+
+
+def test_runs_of_one_task_pool_whatever_the_spelling_of_its_id():
+    from eval.runs import check_comparable
+
+    base = {"threshold": 0.05, "success_radius": 0.05, "n_pooled": 30, "hil_steps": 10,
+            "scratch_steps": 10, "corr_episodes": 60, "task": "pusher_push"}  # fmt: skip
+    a = base | {"seed": 0, "env_id": "pusher_push"}
+    b = base | {"seed": 1, "env_id": "hilserl/PusherPush-v0"}
+    check_comparable([a, b])
+    c = base | {"seed": 2, "env_id": "pusher_push_sparse", "task": "pusher_push_sparse"}
+    with pytest.raises(ValueError, match="env_id"):
+        check_comparable([a, c])
+
+
+def test_intervention_rate_falls_is_read_from_the_curve():
+    from eval.ablation import _iv_rates
+
+    run = {"curves": {"hil": {"steps": [0, 100, 200, 300], "interventions": [0, 40, 60, 70]}}}
+    assert _iv_rates(run) == (0.4, 0.1)
+    assert _iv_rates({"curves": {"hil": {"steps": [0, 100], "interventions": [0, 0]}}}) is None

@@ -1,0 +1,259 @@
+"""Grading any policy on a task's held-out test seeds, with the intervals the ledgers use.
+
+``hilserl grade --env ID --policy SPEC`` rolls a policy out on the task's test seeds (the same
+ones every hilserl run reports its success on; never a training, corrections or validation seed)
+at the task's success radius and episode count, so two people grading on one task get numbers
+that compare. SPEC is one of:
+
+- a hilserl run directory (its HIL-SERL best checkpoint, ``hil_actor.pt``) or an actor
+  checkpoint ``*.pt`` (loaded with ``weights_only`` and validated);
+- ``module:attr``, a callable ``act(obs) -> action`` on one observation (or an object with an
+  ``act`` method);
+- an ONNX file ``*.onnx`` (``hilserl export``; needs ``pip install 'hilserl[onnx]'``);
+- a Stable-Baselines3 model ``*.zip`` (``pip install 'hilserl[bench]'``);
+- ``expert`` or ``random``, the task's own calibration policies.
+
+A policy that raises, returns a wrong shape or a non-finite action is reported in one line that
+names the episode (its seed) and the step.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from eval.stats import newcombe_diff_interval, wilson_interval
+from hilserl.evaluate import EpisodeError, Evaluator
+from hilserl.io import RunFileError
+from hilserl.seeding import TEST_SEED_START
+
+GRADE_FORMAT = "hilserl-grade-v1"
+
+
+class CallablePolicy:
+    """``act(obs) -> action`` on one observation, as a batched policy; an exception is tagged
+    with the row (episode) it came from."""
+
+    def __init__(self, fn, name: str):
+        self.fn = fn.act if hasattr(fn, "act") and callable(fn.act) else fn
+        self.name = name
+
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        out = []
+        for i, o in enumerate(obs):
+            try:
+                out.append(np.asarray(self.fn(o), dtype=np.float32))
+            except Exception as e:  # a user's code: anything may come out of it
+                raise EpisodeError(i, f"{self.name} raised {type(e).__name__}: {e}") from None
+            if out[-1].shape != out[0].shape:
+                raise EpisodeError(i, f"{self.name} returned shape {out[-1].shape}")
+        return np.stack(out)
+
+
+class OnnxPolicy:
+    """An exported actor (``hilserl export``): observations in, deterministic actions out."""
+
+    def __init__(self, path: Path):
+        try:
+            import onnxruntime as ort
+        except ImportError:
+            raise RunFileError(
+                "grading an ONNX file needs onnxruntime: pip install 'hilserl[onnx]'"
+            ) from None
+        try:
+            self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+        except Exception as e:  # onnxruntime's own error types
+            raise RunFileError(f"{path}: not a loadable ONNX model ({str(e)[:120]})") from None
+        self.input = self.session.get_inputs()[0].name
+
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        return self.session.run(None, {self.input: np.asarray(obs, dtype=np.float32)})[0]
+
+
+class SB3Policy:
+    """A Stable-Baselines3 model file, its algorithm read from the file itself."""
+
+    def __init__(self, path: Path):
+        import zipfile
+
+        try:
+            import stable_baselines3 as sb3
+        except ImportError:
+            raise RunFileError(
+                "grading an SB3 model needs stable-baselines3: pip install 'hilserl[bench]'"
+            ) from None
+        try:
+            with zipfile.ZipFile(path) as z:
+                module = json.loads(z.read("data"))["policy_class"]["__module__"]
+            algo = getattr(sb3, module.split(".")[1].upper())
+            self.model = algo.load(str(path), device="cpu")
+        except (zipfile.BadZipFile, KeyError, ValueError, AttributeError, IndexError) as e:
+            raise RunFileError(f"{path}: not a Stable-Baselines3 model ({e})") from None
+
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        return self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)[0]
+
+
+def load_graded_policy(ref: str, spec):
+    """The policy behind a SPEC string (see the module docstring)."""
+    from hilserl import tasks
+    from hilserl.experiment.build import Dims
+    from hilserl.policies import TorchPolicy, load_actor, load_policy
+
+    if ref in ("expert", "random"):
+        return load_policy(ref, task=spec)
+    path = Path(ref)
+    if path.is_dir():
+        path = path / "hil_actor.pt"
+        if not path.is_file():
+            raise RunFileError(f"{ref}: not a finished hilserl run (no hil_actor.pt)")
+    if path.suffix == ".pt":
+        if not path.is_file():
+            raise RunFileError(f"policy file not found: {path}")
+        dims = Dims.of(spec)
+        actor = load_actor(path, expect_dims=(dims.obs_dim, dims.act_dim))
+        from hilserl.io import safe_torch_load
+
+        trained_on = safe_torch_load(path).get("env_id")
+        try:
+            same = tasks.get(trained_on).name == spec.name
+        except (ValueError, ImportError, AttributeError):
+            same = False
+        if not same:
+            raise RunFileError(f"{path} was trained on {trained_on!r}, not {spec.env_id!r}")
+        return TorchPolicy(actor)
+    if path.suffix in (".onnx", ".zip"):
+        if not path.is_file():
+            raise RunFileError(f"policy file not found: {path}")
+        return OnnxPolicy(path) if path.suffix == ".onnx" else SB3Policy(path)
+    module, sep, attr = ref.partition(":")
+    if not sep or not module or not attr:
+        raise ValueError(
+            f"--policy {ref!r}: give a run directory, a .pt/.onnx/.zip file, module:attr, "
+            "expert or random"
+        )
+    try:
+        fn = getattr(importlib.import_module(module), attr)
+    except (ImportError, AttributeError) as e:
+        raise ValueError(f"--policy {ref!r}: cannot import it ({e})") from None
+    if not callable(fn) and not callable(getattr(fn, "act", None)):
+        raise ValueError(f"--policy {ref!r} is neither callable nor has an act method")
+    return CallablePolicy(fn, ref)
+
+
+def grading_seeds(spec, episodes: int | None = None) -> range:
+    """The task's test seeds: the ones every hilserl run reports its success on."""
+    n = spec.budgets.eval_episodes if episodes is None else int(episodes)
+    if not 1 <= n <= 100_000:
+        raise ValueError(f"--episodes must be in [1, 100000], got {n}")
+    return range(TEST_SEED_START, TEST_SEED_START + n)
+
+
+def grade(spec, policy, episodes: int | None = None, name: str = "") -> dict:
+    """Roll ``policy`` out on the task's test seeds; the result as a JSON-ready dict."""
+    import hilserl
+
+    seeds = grading_seeds(spec, episodes)
+    ev = Evaluator(spec, seeds)
+    try:
+        r = ev(policy)
+    finally:
+        ev.close()
+    lo, hi = wilson_interval(r.successes, r.n)
+    return {
+        "format": GRADE_FORMAT,
+        "hilserl_version": hilserl.__version__,
+        "task": spec.name,
+        "env_id": spec.env_id,
+        "policy": name,
+        "seeds": [seeds.start, seeds.stop - 1],
+        "episodes": r.n,
+        "success_radius": r.success_radius,
+        "mean_final_distance": r.mean_dist,
+        "successes": r.successes,
+        "success_rate": r.success_rate,
+        "success_ci": [lo, hi],
+        "outcomes": [
+            {"seed": s, "final_distance": float(d), "success": bool(ok), "return": float(ret)}
+            for s, d, ok, ret in zip(seeds, r.final_dist, r.success, r.returns, strict=True)
+        ],
+    }
+
+
+def compare(a: dict, b: dict) -> dict:
+    """Newcombe's interval on the success difference a - b (same task, seeds and radius)."""
+    for key in ("task", "seeds", "episodes", "success_radius"):
+        if a[key] != b[key]:
+            raise ValueError(f"cannot compare grades that differ in {key}")
+    lo, hi = newcombe_diff_interval(a["successes"], a["episodes"], b["successes"], b["episodes"])
+    diff = a["success_rate"] - b["success_rate"]
+    return {"against": b["policy"], "diff": diff, "diff_ci": [lo, hi],
+            "excludes_zero": bool(lo > 0 or hi < 0)}  # fmt: skip
+
+
+def summary(g: dict) -> str:
+    lo, hi = g["success_ci"]
+    s = (f"{g['policy']} on {g['task']} ({g['episodes']} test seeds {g['seeds'][0]}-"
+         f"{g['seeds'][1]}): success {g['successes']}/{g['episodes']} = {g['success_rate']:.2f} "
+         f"[{lo:.2f}, {hi:.2f}], mean final distance {g['mean_final_distance']:.4f}")  # fmt: skip
+    if "comparison" in g:
+        c = g["comparison"]
+        lo, hi = c["diff_ci"]
+        mark = ", excludes 0" if c["excludes_zero"] else ""
+        s += f"\n  minus {c['against']}: {c['diff']:+.2f} [{lo:+.2f}, {hi:+.2f}] (Newcombe{mark})"
+    return s
+
+
+def append_leaderboard(path: str | os.PathLike, g: dict) -> None:
+    """One JSON line per grade (per-episode outcomes left out); appended with one write."""
+    entry = {k: v for k, v in g.items() if k not in ("outcomes", "comparison")}
+    line = (json.dumps(entry, sort_keys=True) + "\n").encode()
+    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    try:
+        os.write(fd, line)
+    finally:
+        os.close(fd)
+
+
+def read_leaderboard(path: str | os.PathLike) -> list[dict]:
+    rows = []
+    for i, line in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            raise ValueError(f"{path}:{i}: not a JSON line") from None
+        if not isinstance(row, dict) or row.get("format") != GRADE_FORMAT:
+            raise ValueError(f"{path}:{i}: not a hilserl grade")
+        rows.append(row)
+    if not rows:
+        raise ValueError(f"{path}: empty leaderboard")
+    return rows
+
+
+def leaderboard_table(rows: list[dict]) -> str:
+    """Per task, best first: success (Wilson 95%), then the lower mean final distance."""
+    lines = []
+    for task in sorted({r["task"] for r in rows}):
+        group = sorted((r for r in rows if r["task"] == task),
+                       key=lambda r: (-r["success_rate"], r["mean_final_distance"]))  # fmt: skip
+        seeds = {tuple(r["seeds"]) for r in group}
+        first, last = group[0]["seeds"]
+        where = f"test seeds {first}-{last}" if len(seeds) == 1 else "mixed seed ranges!"
+        lines += [f"{task}, success radius {group[0]['success_radius']:g} m, {where}", ""]
+        head = ["#", "policy", "success k/N [95% CI]", "mean final dist (m)", "hilserl"]
+        body = [[str(i), r["policy"],
+                 f"{r['successes']}/{r['episodes']} {r['success_rate']:.2f} "
+                 f"[{r['success_ci'][0]:.2f}, {r['success_ci'][1]:.2f}]",
+                 f"{r['mean_final_distance']:.4f}", r["hilserl_version"]]
+                for i, r in enumerate(group, 1)]  # fmt: skip
+        widths = [max(map(len, col)) for col in zip(head, *body, strict=True)]
+        fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+        lines += [fmt.format(*head), fmt.format(*("-" * w for w in widths))]
+        lines += [fmt.format(*b).rstrip() for b in body] + [""]
+    return "\n".join(lines).rstrip() + "\n"
