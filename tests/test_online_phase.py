@@ -8,7 +8,8 @@ import torch
 
 from hilserl import cli, tasks
 from hilserl.awac import AWACConfig, awac_actor_loss, log_likelihood, train_prior
-from hilserl.config import RunConfig, parse_overrides
+from hilserl.checks import parse_overrides
+from hilserl.config import SCRATCH_FIELDS, RunConfig
 from hilserl.experiment.build import awac_config
 from hilserl.nets import Actor, EnsembleCritic
 from hilserl.replay import Replay
@@ -75,7 +76,7 @@ def test_scratch_arm_has_its_own_setting():
     sc = cfg.scratch_config()
     assert sc.log_std_init == 0.0 and cfg.log_std_init == -3.0
     assert sc.utd == 2 and sc.auto_alpha and not cfg.auto_alpha
-    assert parse_overrides(["hidden=64,64", "target_subset=none"]) == {
+    assert parse_overrides(["hidden=64,64", "target_subset=none"], RunConfig, SCRATCH_FIELDS) == {
         "hidden": [64, 64],
         "target_subset": None,
     }
