@@ -155,11 +155,17 @@ def diagnostics(metrics: dict):
     diag = metrics.get("diagnostics") or {}
     fig, axes = plt.subplots(2, 3, figsize=(12, 6), layout="constrained", sharex=True)
     for ax, (key, title) in zip(axes.flat, DIAG_PANELS, strict=True):
+        seen = []
         for arm, d in diag.items():
             if d.get(key):
                 ax.plot(
                     d["steps"], d[key], marker="o", ms=2, color=COLORS[arm], label=ARM_NAMES[arm]
                 )
+                seen += d[key]
+        if seen and max(seen) - min(seen) <= 1e-4 * max(abs(max(seen)), 1e-12):
+            mid = float(np.mean(seen))  # a constant (a fixed alpha): its value, not its rounding
+            ax.set_ylim(mid - 0.5 * abs(mid) - 1e-9, mid + 0.5 * abs(mid) + 1e-9)
+        ax.ticklabel_format(axis="y", useOffset=False)
         ax.set_title(title, fontsize="medium")
         ax.grid(alpha=0.3)
     for ax in axes[1]:

@@ -75,7 +75,7 @@ class DiagMeter:
     def add(self, info: dict) -> None:
         for k, name in DIAG_KEYS.items():
             if k in info:
-                v = info[k].detach().float()
+                v = info[k].detach().double()  # float64 sums: no rounding drift over an interval
                 self.sums[name] = self.sums[name] + v if name in self.sums else v.clone()
         self.n += 1
 
