@@ -106,10 +106,10 @@ class Evaluator:
             actions = np.asarray(actions, dtype=np.float32)
         except (TypeError, ValueError):
             raise PolicyError(f"the policy returned a non-numeric action {where}") from None
-        if actions.shape != (len(obs), *act_shape):
+        if actions.shape != (len(obs), *act_shape):  # every episode at once: name the first
             raise PolicyError(
-                f"the policy returned actions of shape {actions.shape} {where}; expected "
-                f"{(len(obs), *act_shape)} (one {act_shape} action per episode)"
+                f"episode seed {self.seeds[0]} (and the others in lockstep), {where}: the policy "
+                f"returned actions of shape {actions.shape}; expected {(len(obs), *act_shape)}"
             )
         bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
         if bad.size:

@@ -87,7 +87,9 @@ def test_a_checkpoint_its_callable_and_its_onnx_export_give_the_same_outcomes(
     [
         ("tests.graded_policies:nan_at_step_2",
          "episode seed 4000000, at step 2: the policy returned a non-finite"),
-        ("tests.graded_policies:wrong_shape", "shape (3, 3) at step 0"),
+        ("tests.graded_policies:wrong_shape",
+         "episode seed 4000000 (and the others in lockstep), at step 0: the policy returned "
+         "actions of shape (3, 3)"),
         ("tests.graded_policies:raises",
          "episode seed 4000000, at step 0: tests.graded_policies:raises raised RuntimeError"),
         ("tests.graded_policies:nothing", "cannot import it"),
