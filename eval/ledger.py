@@ -127,11 +127,14 @@ def build_ledger(runs: list[dict]) -> dict:
         vs_prior = [_vs_prior_row(r, a, after) for r in group for a in arms if a != "prior"]
         ablation = {arm: _ablation_row(rows, arm) for arm in arms}
         settings = {a: group[0].get("arm_settings", {}).get(a) for a in arms if a != "prior"}
+        if group[0].get("reward"):
+            settings["reward"] = _reward_line(group[0])
         groups.append({"swept": swept, "label": labels.pop() if len(labels) == 1 else None,
                        "env_id": env_id, "threshold": threshold, "success_radius": radius,
                        "seeds": seeds, "rows": rows, "diffs": diffs, "vs_prior": vs_prior,
                        "ablation": list(ablation.values()),
                        "settings": {a: v for a, v in settings.items() if v},
+                       "classifier": [_classifier_row(r) for r in group if r.get("classifier")],
                        "summary": _summary(ablation, rows, diffs)})  # fmt: skip
     return {"groups": groups, "unfinished": []}
 
@@ -187,7 +190,52 @@ VIEWS = {
         ("median samples to threshold", lambda a: _steps(a["median_steps_to_threshold"])),
         ("cleared", lambda a: f"{a['cleared']}/{a['seeds']}"),
     ]),
+    "classifier": ("learned reward (HIL-SERL arm): classifier quality on held-out states; "
+                   "online episodes it ended and how many on a false positive; its claims on "
+                   "the final policy's test episodes against the true success", [
+        ("seed", lambda c: str(c["seed"])),
+        ("pos/neg", lambda c: f"{c['positives']}/{c['negatives']}"),
+        ("precision", lambda c: _f3(c["precision"])),
+        ("recall", lambda c: _f3(c["recall"])),
+        ("FPR", lambda c: _f3(c["fpr"])),
+        ("ended / of them FP", lambda c: f"{c['pred_ends']} / {c['fp_ends']}"),
+        ("online episodes", lambda c: str(c["episodes"])),
+        ("test: claimed (true) / true success",
+         lambda c: f"{c['claimed']} ({c['claimed_true']}) / {c['true_final']} of {c['claims_n']}"),
+        ("warnings", lambda c: str(c["warnings"])),
+    ]),
 }  # fmt: skip
+
+
+def _reward_line(r: dict) -> str:
+    if r["reward"] == "oracle":
+        return (
+            "the true success through the classifier pipeline (oracle: the control for "
+            "--reward classifier); evaluation on the sparse env"
+        )
+    if r["reward"] != "classifier":
+        return f"the env's {r['reward']} reward"
+    tau = r["classifier"]["tau"]
+    return (f"a success classifier's (tau {tau}); evaluation on the true success, the sparse "
+            "env")  # fmt: skip
+
+
+def _classifier_row(r: dict) -> dict:
+    c = r["classifier"]
+    q, tot = c["heldout"], c["online"].get("hil", {}).get("total", {})
+    claims = c["test_claims"].get("hil", {})
+    return {"seed": r["seed"], "precision": q["precision"], "recall": q["recall"],
+            "fpr": q["fpr"], "positives": c["data"]["positives"],
+            "negatives": c["data"]["negatives"], "pred_ends": tot.get("pred_ends"),
+            "fp_ends": tot.get("fp_ends"), "episodes": tot.get("episodes"),
+            "claimed": claims.get("claimed"), "claimed_true": claims.get("claimed_true"),
+            "claims_n": claims.get("episodes"),
+            "true_final": r.get("hil_final_successes"),
+            "warnings": len(c.get("warnings", []))}  # fmt: skip
+
+
+def _f3(v) -> str:
+    return "n/a" if v is None else f"{v:.3f}"
 
 
 def _worst(d: dict) -> str:
@@ -203,7 +251,7 @@ def _tables(group: dict):
 
 
 def _settings(group: dict) -> list[str]:
-    return [f"{ARM_NAMES[a]}: {v}" for a, v in group.get("settings", {}).items()]
+    return [f"{ARM_NAMES.get(a, a)}: {v}" for a, v in group.get("settings", {}).items()]
 
 
 def _title(group: dict) -> str:

@@ -198,3 +198,34 @@ def intervention_rates(runs: list[dict]):
         ax.grid(alpha=0.3)
     ax_iv.legend(fontsize="small")
     return fig
+
+
+def classifier_exploitation(runs: list[dict]):
+    """--reward classifier: per eval interval, the share of the episodes the classifier ended
+    that were false positives (predicted success, true failure), and the share of all online
+    episodes that ended so: is the learner finding and exploiting the classifier's mistakes?"""
+    fig, (ax_share, ax_ep) = plt.subplots(1, 2, figsize=(12, 4.2), layout="constrained",
+                                          sharex=True)  # fmt: skip
+    for r in runs:
+        for arm, o in ((r.get("classifier") or {}).get("online") or {}).items():
+            c = o.get("curve") or {}
+            if len(c.get("steps", ())) < 2:
+                continue
+            steps = np.asarray(c["steps"][1:], float)
+            fp = np.asarray(c["fp_ends"][1:], float)
+            ends = np.asarray(c["pred_ends"][1:], float)
+            eps = np.asarray(c["episodes"][1:], float)
+            share = np.divide(fp, ends, out=np.full_like(fp, np.nan), where=ends > 0)
+            label = f"seed {r['seed']}" + ("" if arm == "hil" else f" ({arm})")
+            (line,) = ax_share.step(steps, share, where="pre", label=label)
+            per_ep = np.divide(fp, eps, out=np.full_like(fp, np.nan), where=eps > 0)
+            ax_ep.step(steps, per_ep, where="pre", color=line.get_color())
+    ax_share.set_ylabel("false positives / episodes the classifier ended")
+    ax_ep.set_ylabel("false-positive endings / online episodes")
+    for ax in (ax_share, ax_ep):
+        ax.set_xlabel("online environment samples")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    ax_share.legend(fontsize="small")
+    fig.suptitle("learned reward: episodes ended on a false positive, per eval interval")
+    return fig

@@ -72,6 +72,11 @@ def check_comparable(runs: list[dict]) -> None:
             raise ValueError(
                 f"runs differ in {key} ({', '.join(sorted(values))}); report them separately"
             )
+    # the reward the learner got (older runs did not record it: theirs is their task's own)
+    rewards = {r["reward"] for r in runs if r.get("reward") is not None}
+    if len(rewards) > 1:
+        raise ValueError(f"runs differ in reward ({', '.join(sorted(rewards))}); report them "
+                         "separately")  # fmt: skip
 
 
 def _is_run_dir(path: Path) -> bool:

@@ -192,6 +192,14 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--size", type=int, default=320, help="panel width and height in pixels")
     v.add_argument("--out", default="rollouts.mp4", help="output .mp4 file")
     v.add_argument("--force", action="store_true", help="overwrite --out")
+    v.add_argument(
+        "--classifier",
+        nargs="?",
+        const="run",
+        default=None,
+        help="show a success classifier's verdict beside the true success: a classifier.pt "
+        "(default: the --run's, from --reward classifier)",
+    )
     v.set_defaults(fn=cmd_render)
 
     e = sub.add_parser(

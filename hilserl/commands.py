@@ -223,6 +223,17 @@ def cmd_render(ns: argparse.Namespace) -> int:
         spec = tasks.get(ns.env) if ns.env else (run_task(ns.run) if ns.run else None)
         spec = spec if spec is not None else tasks.get("pusher_reach")
         policies = {n: load_policy(n, ns.run, seed=ns.seed, task=spec) for n in names}
+        classifier = None
+        if ns.classifier is not None:
+            from hilserl.classifier import load_classifier
+
+            if ns.classifier == "run" and not ns.run:
+                raise CliError("--classifier without a file needs --run DIR")
+            path = Path(ns.run) / "classifier.pt" if ns.classifier == "run" else ns.classifier
+            env = spec.make_env()
+            obs_dim = env.observation_space.shape[0]
+            env.close()
+            classifier = load_classifier(path, expect_obs_dim=obs_dim)
     except RunFileError as e:
         raise CliError(str(e)) from None
     seeds = [ns.seed + i for i in range(ns.episodes)]
@@ -230,7 +241,9 @@ def cmd_render(ns: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, _raise_interrupt)
     with warnings.catch_warnings():  # GLFW's own warning would add a second error line
         warnings.simplefilter("ignore")
-        info = render_rollouts(policies, seeds, out, width=ns.size, height=ns.size, spec=spec)
+        info = render_rollouts(
+            policies, seeds, out, width=ns.size, height=ns.size, spec=spec, classifier=classifier
+        )
     print(
         f"wrote {out}: {info['frames']} frames, {info['seconds']:.1f} s of video, "
         f"{info['bytes'] / 1e6:.2f} MB, rendered at {info['render_fps']:.0f} frames/s"

@@ -174,6 +174,28 @@ class RunConfig:
     intervene_min_dist: float = opt(
         0.03, "never intervene while the task's metric is below this", domain=(0, None)
     )
+    # ---- the reward (issue: HIL-SERL's learned reward) ---------------------------------------
+    reward: str = opt(
+        "",
+        "dense or sparse (the task's env reward of that type) or classifier (a success "
+        "classifier trained on labelled states rewards the learner; evaluation stays on true "
+        "success, the sparse env) or oracle (the classifier pipeline with the true success as "
+        "its verdict: the control that isolates what the learned reward costs) [the task's own]",
+    )
+    classifier_tau: float = opt(
+        0.75, "classifier mode: success when P(success) > tau (HIL-SERL: 0.7-0.85)",
+        domain=(0, 1, "open"),
+    )  # fmt: skip
+    classifier_steps: int = opt(
+        3_000, "classifier mode: gradient steps per classifier training", domain=(1, MAX_STEPS)
+    )
+    classifier_extra: list = opt(
+        [],
+        "classifier mode: finished classifier runs whose online mistakes (with true labels) "
+        "join the classifier's data (a second-round classifier)",
+        nargs="*",
+        sweep=False,
+    )
     arms: str = opt(
         "hil,scratch", "online arms to run, comma-separated (ablations may skip scratch)"
     )
@@ -244,6 +266,7 @@ class RunConfig:
             c.eval_episodes = min(c.eval_episodes, 5)
             c.learning_starts = min(c.learning_starts, 50)
             c.batch_size = min(c.batch_size, 64)
+            c.classifier_steps = min(c.classifier_steps, 200)
         if not c.out:
             c.out = f"runs/seed{c.seed}" + ("-smoke" if c.smoke else "")
         return c
@@ -294,6 +317,12 @@ class RunConfig:
             raise ValueError(f"--actor-q must be min or mean, got {self.actor_q!r}")
         if self.awac_loss not in ("mse", "loglik"):
             raise ValueError(f"--awac-loss must be mse or loglik, got {self.awac_loss!r}")
+        if self.reward not in ("", "dense", "sparse", "classifier", "oracle"):
+            raise ValueError(
+                f"--reward must be dense, sparse, classifier or oracle, got {self.reward!r}"
+            )
+        if self.classifier_extra and self.reward != "classifier":
+            raise ValueError("--classifier-extra needs --reward classifier")
         if self.preset not in ("", *PRESETS):
             raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
         check_seed_sets(self)

@@ -83,7 +83,7 @@ def load_actor(
 
 
 def run_task(run_dir: str | Path):
-    """The task a finished run was trained on (from its config.json)."""
+    """The task a finished run was evaluated on (from its config.json; its --reward applied)."""
     from hilserl import tasks
 
     if not Path(run_dir).is_dir():
@@ -91,7 +91,8 @@ def run_task(run_dir: str | Path):
     cfg_path = Path(run_dir) / "config.json"
     if not cfg_path.is_file():
         raise RunFileError(f"not a run directory (no config.json): {run_dir}")
-    return tasks.get(read_json(cfg_path).get("env_id", "hilserl/PusherReach-v0"))
+    cfg = read_json(cfg_path)
+    return tasks.get(cfg.get("env_id", "hilserl/PusherReach-v0")).with_reward(cfg.get("reward", ""))
 
 
 def load_policy(name: str, run_dir: str | Path | None = None, seed: int = 0, task=None):

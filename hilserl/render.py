@@ -99,15 +99,23 @@ def _text_block(
 
 
 def _overlay(
-    pixels: np.ndarray, name: str, seed: int, t: int, steps: int, dist: float, radius: float
+    pixels: np.ndarray,
+    name: str,
+    seed: int,
+    t: int,
+    steps: int,
+    dist: float,
+    radius: float,
+    extra: Sequence[tuple[str, tuple[int, int, int]]] = (),
 ) -> np.ndarray:
-    """Panel label, the live task metric (e.g. distance) and the step counter."""
+    """Panel label, the live task metric (e.g. distance), ``extra`` lines and the step counter."""
     img = Image.fromarray(pixels)
     draw = ImageDraw.Draw(img, "RGBA")  # RGBA mode blends the translucent boxes
     size = max(10, img.height // 20)
     font, pad = _font(size), max(2, size // 4)
     colour = _GOOD if dist < radius else _WHITE
-    _text_block(draw, (pad, pad), [(name, _WHITE), (f"d = {dist:.3f} m", colour)], font, pad)
+    head = [(name, _WHITE), (f"d = {dist:.3f} m", colour), *extra]
+    _text_block(draw, (pad, pad), head, font, pad)
     footer = [(f"seed {seed}  step {t}/{steps}", _WHITE)]
     _text_block(draw, (pad, img.height - 2 * pad - size - pad), footer, font, pad)
     return np.asarray(img)
@@ -148,8 +156,10 @@ def _side_by_side(panels: Sequence[np.ndarray]) -> np.ndarray:
 class _Panel:
     """One policy on its own env and renderer: the state of one column of the video."""
 
-    def __init__(self, name: str, policy: Policy, spec: TaskSpec, env, width: int, height: int):
+    def __init__(self, name: str, policy: Policy, spec: TaskSpec, env, width: int, height: int,
+                 classifier=None):  # fmt: skip
         self.name, self.policy, self.spec, self.env = name, policy, spec, env
+        self.classifier = classifier  # (SuccessClassifier, tau) or None
         self.renderer = _make_renderer(env, width, height)
         camera = getattr(env.unwrapped, "camera_name", None)
         self.camera = camera if camera is not None else -1  # -1: MuJoCo's free camera
@@ -188,10 +198,24 @@ class _Panel:
         self.renders += 1
         return self.pixels
 
+    def _claims(self) -> list[tuple[str, tuple[int, int, int]]]:
+        """The classifier's output on the current state beside the true success."""
+        if self.classifier is None:
+            return []
+        clf, tau = self.classifier
+        p = float(clf.prob(self.obs))
+        said = p > tau
+        agree = said == self.success
+        return [
+            (f"classifier p = {p:.2f}: {'success' if said else 'no'}", _GOOD if agree else _BAD),
+            (f"true: {'success' if self.success else 'no'}", _WHITE),
+        ]
+
     def live(self) -> np.ndarray:
         return _overlay(
-            self.snapshot(), self.name, self.seed, self.t, self.steps, self.dist, self.radius
-        )
+            self.snapshot(), self.name, self.seed, self.t, self.steps, self.dist, self.radius,
+            self._claims(),
+        )  # fmt: skip
 
     def card(self) -> np.ndarray:
         return _title_card(self.pixels, self.name, self.seed, self.dist, self.success)
@@ -217,12 +241,15 @@ def render_rollouts(
     hold_s: float = HOLD_S,
     crf: int = CRF,
     spec: TaskSpec | str = "pusher_reach",
+    classifier=None,
 ) -> dict[str, Any]:
     """Roll out every policy on every seed and write one MP4 with the policies side by side.
 
     ``width`` and ``height`` are one panel's size and must be even (yuv420p subsamples chroma 2x2).
-    ``spec`` is the task; ``env_kwargs`` go to each of its envs. An existing ``out`` is
-    replaced; whether that is allowed is the caller's decision.
+    ``spec`` is the task; ``env_kwargs`` go to each of its envs. ``classifier``, a
+    ``(SuccessClassifier, tau)`` pair, adds its live verdict beside the true success to every
+    panel (green where they agree, red where not). An existing ``out`` is replaced; whether
+    that is allowed is the caller's decision.
 
     Returns ``path``, ``frames`` written, ``seconds`` of video, ``width``/``height`` of the video,
     ``render_fps`` (rendered video frames -- title-card repeats not counted -- per wall-clock
@@ -251,7 +278,7 @@ def render_rollouts(
     try:
         for name, policy in policies.items():
             env = spec.make_env(None, **kwargs)
-            panels.append(_Panel(name, policy, spec, env, width, height))
+            panels.append(_Panel(name, policy, spec, env, width, height, classifier))
         # the project's atomic writer: a temp name beside ``out`` that replaces it when complete
         with atomic_path(out, suffix=".tmp.mp4") as tmp, contextlib.ExitStack() as stop:
             start = time.perf_counter()  # the clock covers rollouts, drawing and encoding

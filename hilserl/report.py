@@ -36,7 +36,8 @@ def _intervened(metrics: dict) -> bool:
 def write_report(
     run_dirs: Iterable[str | os.PathLike], out_dir: str | os.PathLike
 ) -> dict[str, Path]:
-    """Ledger as ledger.{txt,md,csv,json} plus curves.png in ``out_dir``. Runs without a
+    """Ledger as ledger.{txt,md,csv,json} plus curves.png in ``out_dir`` (and interventions.png,
+    classifier.png where the runs have them). Runs without a
     metrics.json yet are listed as not counted; a malformed metrics.json is an error."""
     from eval.plots import multi_seed_curves
 
@@ -61,4 +62,8 @@ def write_report(
         paths["interventions"] = save_figure(
             intervention_rates(runs), out_dir / "interventions.png"
         )
+    if any(r.get("classifier") for r in runs):
+        from eval.plots import classifier_exploitation
+
+        paths["classifier"] = save_figure(classifier_exploitation(runs), out_dir / "classifier.png")
     return paths

@@ -1,8 +1,9 @@
 """Seeding in one visible place: the seed layout and the independent streams derived from it.
 
 Every source of randomness derives from a training seed and a stream name, and the env seed
-ranges never overlap: correction episodes, the online training env, and the two held-out eval
-sets (validation picks checkpoints and draws the curve; test gives every reported success rate).
+ranges never overlap: correction episodes, the online training env, the two held-out eval
+sets (validation picks checkpoints and draws the curve; test gives every reported success rate),
+and the rollouts labelled for a success classifier (``--reward classifier``).
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ CORR_SEEDS_PER_RUN = 10_000
 TRAIN_SEED_BASE = 2_000_000  # online env of training seed s: BASE + s
 EVAL_SEED_START = 3_000_000  # validation rollouts: the learning curve and best-checkpoint choice
 TEST_SEED_START = 4_000_000  # test rollouts: every reported success rate (never used to select)
+# --reward classifier: rollouts labelled for the classifier (random, then prior), 2 x corr_episodes
+LABEL_SEED_BASE = 5_000_000_000
 
 
 def stream_seed(seed: int, stream: str) -> int:
@@ -30,11 +33,13 @@ def torch_gen(seed: int, stream: str, device: str = "cpu") -> torch.Generator:
 def seed_sets(cfg) -> dict[str, range]:
     """The env seeds of one run (``cfg`` has seed, corr_episodes, eval/test starts, episodes)."""
     corr0 = CORR_SEED_BASE + CORR_SEEDS_PER_RUN * cfg.seed
+    label0 = LABEL_SEED_BASE + 2 * CORR_SEEDS_PER_RUN * cfg.seed
     return {
         "corrections": range(corr0, corr0 + cfg.corr_episodes),
         "training": range(TRAIN_SEED_BASE + cfg.seed, TRAIN_SEED_BASE + cfg.seed + 1),
         "validation": range(cfg.eval_seed_start, cfg.eval_seed_start + cfg.eval_episodes),
         "test": range(cfg.test_seed_start, cfg.test_seed_start + cfg.eval_episodes),
+        "labelling": range(label0, label0 + 2 * cfg.corr_episodes),
     }
 
 

@@ -9,13 +9,16 @@ from hilserl.experiment.build import COLUMNS
 from hilserl.tasks import TaskSpec
 
 
-def collect_corrections(spec: TaskSpec, seeds, success_radius: float | None = None) -> dict:
+def collect_corrections(
+    spec: TaskSpec, seeds, success_radius: float | None = None, labels: bool = False
+) -> dict:
     """Expert episodes, one seed each: ``(obs, action, reward, next_obs, terminated, truncated)``
-    as float32 tensors, plus per-episode return, final metric and success."""
+    as float32 tensors, plus per-episode return, final metric and success; with ``labels``,
+    ``label``: each step's success (of ``next_obs``), a success classifier's positives."""
     env = spec.make_env(success_radius)
     expert = spec.make_expert()
     cols: dict[str, list] = {k: [] for k in COLUMNS}
-    returns, finals, wins = [], [], []
+    returns, finals, wins, step_wins = [], [], [], []
     for s in seeds:
         obs, _ = env.reset(seed=int(s))
         ret, done = 0.0, False
@@ -25,6 +28,8 @@ def collect_corrections(spec: TaskSpec, seeds, success_radius: float | None = No
             for k, v in zip(cols, (obs, a, r, nxt, term, trunc), strict=True):
                 cols[k].append(v)
             ret += r
+            if labels:
+                step_wins.append(spec.read_success(info, success_radius))
             obs, done = nxt, term or trunc
         returns.append(ret)
         finals.append(spec.read_metric(info))
@@ -35,4 +40,6 @@ def collect_corrections(spec: TaskSpec, seeds, success_radius: float | None = No
     out["final_dist"] = torch.tensor(finals, dtype=torch.float64)
     out["success"] = torch.tensor(wins, dtype=torch.bool)
     out["seeds"] = torch.tensor(list(seeds), dtype=torch.int64)
+    if labels:
+        out["label"] = torch.tensor(step_wins, dtype=torch.bool)
     return out

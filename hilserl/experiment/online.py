@@ -52,7 +52,10 @@ class ArmResult:
     iv_episodes: int = 0  # of which the expert drove at least one step
     # the learner's diagnostics, averaged over the env steps since the previous evaluation
     diag: dict = field(default_factory=lambda: {"steps": []})
+    # --reward classifier: its claims against the truth per eval interval (``Audit``)
+    reward_audit: dict = field(default_factory=dict)
     wall: float = 0.0
+    audit: dict | None = None  # the audit's final state (totals, online mistakes); not snapshotted
 
 
 DIAG_KEYS = {
@@ -143,9 +146,18 @@ def train_arm(
     learning_starts: int,
     state_path: Path,
     hooks,
+    reward=None,
 ) -> ArmResult:
-    """One online arm: act, store, update, and evaluate every ``eval_interval`` steps."""
-    env = spec.make_env(cfg.success_radius)
+    """One online arm: act, store, update, and evaluate every ``eval_interval`` steps.
+
+    ``reward``: a ``LearnedReward`` (``--reward classifier``) whose env the arm steps instead of
+    the task's; its ``Audit`` is flushed at each evaluation and snapshotted with the arm."""
+    env = (
+        reward.make_env(cfg.success_radius)
+        if reward is not None
+        else spec.make_env(cfg.success_radius)
+    )
+    audit = getattr(env, "audit", None)
     tape = EpisodeTape(env)
     act_dim = env.action_space.shape[0]
     rng = np.random.default_rng(stream_seed(cfg.seed, f"{arm}/warmup"))
@@ -168,6 +180,8 @@ def train_arm(
         c.setdefault("episodes", []).append(res.episodes)
         c.setdefault("iv_episodes", []).append(res.iv_episodes)
         means = meter.flush(res.diag, step)
+        if audit is not None:
+            audit.flush(res.reward_audit, step)
         if r.mean_dist < res.best_dist:  # strict: ties keep the earlier (cheaper) checkpoint
             res.best_dist, res.best_step = r.mean_dist, step
             res.best_actor = copy.deepcopy(sac.actor.state_dict())
@@ -189,7 +203,9 @@ def train_arm(
             "intervener": intervener.state(),
             "ep_iv": ep_iv,
             "result": dataclasses.asdict(res) | {"wall": res.wall + time.perf_counter() - t0},
+            "audit": audit.state() if audit is not None else None,
         }
+        snap["result"].pop("audit")
         atomic_torch_save(state_path, snap)
 
     if cfg.resume and state_path.is_file():
@@ -206,8 +222,11 @@ def train_arm(
             res = ArmResult(**snap["result"])
             start = int(snap["step"])
             check_state_finite(sac, state_path)
+            if audit is not None:  # after the replay of the episode, which the audit also saw
+                audit.load(snap["audit"])
         if snap["done"]:
             env.close()
+            res.audit = audit.state() if audit is not None else None
             return res
     else:
         obs, _ = tape.reset(seed_sets(cfg)["training"].start)
@@ -233,8 +252,9 @@ def train_arm(
         replay.add(obs, action, reward, nxt, term, trunc)
         if by_expert:  # HIL-SERL keeps intervention data in both buffers
             replay.add_corrections(obs, action, reward, nxt, term, trunc)
-        if use_iv:
-            intervener.observe(spec.read_progress(info), spec.read_metric(info), by_expert)
+        if use_iv:  # the stand-in human watches the scene (classifier mode: not the learner's info)
+            seen = env.operator_info if audit is not None else info
+            intervener.observe(spec.read_progress(seen), spec.read_metric(seen), by_expert)
         obs = nxt
         if term or trunc:
             obs, _ = tape.reset()
@@ -262,5 +282,6 @@ def train_arm(
     res.final_actor = copy.deepcopy(sac.actor.state_dict())
     save(budget, obs, True)
     res.wall += time.perf_counter() - t0
+    res.audit = audit.state() if audit is not None else None
     env.close()
     return res

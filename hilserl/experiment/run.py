@@ -67,6 +67,7 @@ def run(config: RunConfig, task: TaskSpec | None = None) -> dict:
     ``task`` overrides ``config.env_id``'s lookup: a ``TaskSpec`` built in Python (third-party
     envs, see ``hilserl.api``)."""
     spec = task if task is not None else config.task()
+    spec = spec.with_reward(config.reward)  # classifier: evaluated on the sparse env
     cfg = config.resolved(spec)
     cfg.validate()
     dims = Dims.of(spec)
@@ -109,7 +110,9 @@ def _locked_run(cfg: RunConfig, spec: TaskSpec, dims: Dims, out: Path) -> dict:
     return metrics
 
 
-def scratch_arm(cfg: RunConfig, spec: TaskSpec, dims: Dims, hooks: Hooks, val) -> ArmResult:
+def scratch_arm(
+    cfg: RunConfig, spec: TaskSpec, dims: Dims, hooks: Hooks, val, reward=None
+) -> ArmResult:
     """The from-scratch arm: fresh networks, empty replay, random warm-up. Needs neither the
     corrections nor the prior, so it can run beside them. It runs its own setting
     (``RunConfig.scratch_config``: SAC's usual log-std, --scratch-set overrides)."""
@@ -120,8 +123,9 @@ def scratch_arm(cfg: RunConfig, spec: TaskSpec, dims: Dims, hooks: Hooks, val) -
     replay = make_replay(cfg, dims, "scratch", None, cfg.scratch_steps)
     path = Path(cfg.out) / "state" / "scratch.pt"
     return train_arm(
-        "scratch", cfg, spec, sac, replay, val, cfg.scratch_steps, cfg.learning_starts, path, hooks
-    )
+        "scratch", cfg, spec, sac, replay, val, cfg.scratch_steps, cfg.learning_starts, path,
+        hooks, reward,
+    )  # fmt: skip
 
 
 def _scratch_worker(cfg_dict: dict, spec: TaskSpec) -> ArmResult:
@@ -148,7 +152,17 @@ def _wait(job, hooks: Hooks):
 
 
 def _corrections(cfg: RunConfig, spec: TaskSpec, seeds) -> dict:
-    """The task expert's episodes on the correction seeds, or a Minari dataset's episodes."""
+    """The task expert's episodes on the correction seeds, or a Minari dataset's episodes.
+    Classifier mode: on the learner's env (success does not end them), labelled per step."""
+    if cfg.reward in ("classifier", "oracle"):
+        from hilserl.experiment.learned_reward import training_spec
+
+        if cfg.corrections_from:
+            raise ValueError("--reward classifier needs the task's expert (per-step labels), "
+                             "not --corrections-from")  # fmt: skip
+        return collect_corrections(
+            training_spec(spec), seeds["corrections"], cfg.success_radius, labels=True
+        )
     if not cfg.corrections_from:
         return collect_corrections(spec, seeds["corrections"], cfg.success_radius)
     from hilserl.minari_io import load_corrections
@@ -200,7 +214,8 @@ def _prior(cfg, dims, corr, out: Path, state: Path, hooks: Hooks, wall: dict):
 def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, wall) -> dict:
     seeds = seed_sets(cfg)
     scratch_job = None
-    if cfg.parallel_arms and "scratch" in cfg.arm_list() and _picklable(spec):
+    classify = cfg.reward in ("classifier", "oracle")  # scratch needs the classifier: no head start
+    if cfg.parallel_arms and "scratch" in cfg.arm_list() and _picklable(spec) and not classify:
         # a second process from the start: it shares nothing with corrections -> prior -> HIL
         pool = ProcessPoolExecutor(
             max_workers=1,
@@ -235,9 +250,21 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     expert_val = val(spec.make_expert())
     wall["eval_baselines"] = time.perf_counter() - t
 
-    # -- AWAC prior
-    actor, critic, critic_target, prior_hist = _prior(cfg, dims, corr, out, state, hooks, wall)
+    # -- AWAC prior (classifier mode: on corrections the first classifier relabelled)
+    stage, learner_corr = None, corr
+    if classify:
+        from hilserl.experiment.learned_reward import ClassifierStage
+
+        stage = ClassifierStage(cfg, spec, dims, seeds, out)
+        learner_corr = stage.first(corr)
+    actor, critic, critic_target, prior_hist = _prior(
+        cfg, dims, learner_corr, out, state, hooks, wall
+    )
     atomic_torch_save(out / "prior_actor.pt", actor_checkpoint(actor, cfg))
+    if stage is not None:  # the classifier the online phase uses: + the prior's rollouts
+        learner_corr = stage.second(corr, TorchPolicy(actor))
+        wall["classifier"] = stage.wall
+        say(_classifier_line(stage.info))
     prior_val = val(TorchPolicy(actor))
     prior_test = test(TorchPolicy(actor))
     say(
@@ -251,13 +278,15 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
         a, c, ct = copy.deepcopy(actor), copy.deepcopy(critic), copy.deepcopy(critic_target)
         sac = SAC(a, c, ct, sac_config(cfg), torch_gen(cfg.seed, "hil/sample", cfg.device))
         extra = cfg.hil_steps if cfg.interventions else 0
-        replay = make_replay(cfg, dims, "hil", corr, cfg.hil_steps, extra)
+        replay = make_replay(cfg, dims, "hil", learner_corr, cfg.hil_steps, extra)
+        reward = stage.reward if stage is not None else None
         results["hil"] = train_arm(
-            "hil", cfg, spec, sac, replay, val, cfg.hil_steps, 0, state / "hil.pt", hooks
+            "hil", cfg, spec, sac, replay, val, cfg.hil_steps, 0, state / "hil.pt", hooks, reward
         )
     if "scratch" in cfg.arm_list():
         if scratch_job is None:
-            results["scratch"] = scratch_arm(cfg, spec, dims, hooks, val)
+            reward = stage.reward if stage is not None else None
+            results["scratch"] = scratch_arm(cfg, spec, dims, hooks, val, reward)
         else:
             results["scratch"] = _wait(scratch_job, hooks)
             hooks.stop_children(interrupted=False)  # its work is done: shut its pool down
@@ -273,6 +302,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     t = time.perf_counter()
     tests: dict[str, dict] = {"prior": eval_dict(prior_test)}
     budgets = {"hil": cfg.hil_steps, "scratch": cfg.scratch_steps}
+    finals = {}
     for arm, r in results.items():
         acfg = cfg.scratch_config() if arm == "scratch" else cfg  # its own architecture
         for which, sd in (("best", r.best_actor), ("final", r.final_actor),
@@ -280,6 +310,8 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
             pol, _ = make_nets(acfg, dims, "eval/shell")
             pol.load_state_dict(sd)
             tests[f"{arm}_{which}"] = eval_dict(test(TorchPolicy(pol)))
+            if which == "final":
+                finals[arm] = TorchPolicy(pol)
             if which != "online":
                 step = r.best_step if which == "best" else budgets[arm]
                 name = f"{arm}_actor.pt" if which == "best" else f"{arm}_final_actor.pt"
@@ -292,11 +324,28 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
         cfg, corr, prior_val, random_val, expert_val, results, tests, wall, prior_hist
     )
     m["task"] = spec.name
+    m["reward"] = cfg.reward or str(spec.kwargs.get("reward_type", "env"))
+    if stage is not None:
+        from hilserl.experiment.learned_reward import classifier_metrics
+
+        m["classifier"] = classifier_metrics(stage, results, finals, seeds["test"], out)
+        for line in m["classifier"]["warnings"]:
+            say(f"WARNING classifier: {line}")
     # the results first: a failing video or figure must not lose them
     m["wall_clock"]["total"] = round(time.perf_counter() - hooks.t_start, 3)
     atomic_write_json(out / METRICS, m)
     _artefacts(cfg, spec, dims, m, results, tests, hooks, out, seeds)
     return m
+
+
+def _classifier_line(info: dict) -> str:
+    q, d = info["heldout"], info["data"]
+    f = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
+    return (
+        f"classifier: {d['positives']} positives, {d['negatives']} negatives; held out: "
+        f"precision {f(q['precision'])}, recall {f(q['recall'])}, false-positive rate "
+        f"{f(q['fpr'])} (tau {info['tau']})"
+    )
 
 
 def _artefacts(cfg, spec, dims, m, results, tests, hooks, out: Path, seeds) -> None:

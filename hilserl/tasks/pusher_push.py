@@ -292,6 +292,11 @@ _PUSH = {
         "--layer-norm", "--interventions",
     ),
     "default_preset": "recommended",
+    "rewards": {
+        "dense": {"reward_type": "dense", "terminate_on_success": False},
+        "sparse": {"reward_type": "sparse", "terminate_on_success": True},
+    },
+    "success_termination": "terminate_on_success",
 }  # fmt: skip
 SPEC = TaskSpec(
     name="pusher_push",

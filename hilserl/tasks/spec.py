@@ -62,6 +62,11 @@ class TaskSpec:
     # reference chapter's setting) or "recommended" (the flags above, given flags win)
     default_preset: str = "reference"
     calibration: Mapping[str, float] = field(default_factory=dict)  # documented, tested figures
+    # env arguments per reward type (`hilserl run --reward dense|sparse`), applied over kwargs
+    rewards: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    # the env argument that ends an episode on true success; --reward classifier sets it False
+    # for the learner's env (the classifier's prediction ends episodes instead)
+    success_termination: str | None = None
     description: str = ""
 
     # ---- the env -----------------------------------------------------------------------------
@@ -109,6 +114,21 @@ class TaskSpec:
         """The task's expert as a policy with ``act(obs, deterministic=True)``."""
         made = resolve(self.expert)()
         return made if hasattr(made, "act") else CallablePolicy(made)
+
+    def with_reward(self, reward: str) -> TaskSpec:
+        """The task with reward type ``reward`` ("" or its own: unchanged). ``"classifier"`` (and
+        its control ``"oracle"``) is evaluated on the ``"sparse"`` env, where true success ends
+        an episode; the learner's env is another (``hilserl.experiment.learned_reward``)."""
+        if not reward:
+            return self
+        kind = "sparse" if reward in ("classifier", "oracle") else reward
+        if kind not in self.rewards:
+            have = ", ".join(self.rewards) or "none"
+            raise ValueError(
+                f"task {self.name!r} has no {kind!r} reward (--reward {reward}); its reward "
+                f"types: {have}"
+            )
+        return self.with_(kwargs=dict(self.kwargs) | dict(self.rewards[kind]))
 
     def with_(self, **changes) -> TaskSpec:
         return dataclasses.replace(self, **changes)

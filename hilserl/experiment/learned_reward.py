@@ -1,0 +1,377 @@
+"""HIL-SERL's learned reward, part two: where the classifier's data comes from, and the env the
+learner runs in when ``--reward classifier``.
+
+**The learner never reads the task's true success in this mode.** That is enforced by what it is
+given, not by care in the loop: the online arms step a ``ClassifierReward`` env, whose ``step``
+returns the classifier's reward and termination and an ``info`` holding only the classifier's
+output; the env under it is made with its success termination switched off (so an episode
+cannot end *because* it succeeded); the corrections' rewards and terminal flags are replaced by
+the classifier's before the prior or the replay sees them. The true success is read in three
+places only, none of them the learner: the labelling of the classifier's data (the human's
+labels), the audit of the classifier's online claims (``Audit``), and evaluation on held-out
+seeds, which runs on the task's sparse env where true success ends an episode.
+
+The stand-in human who intervenes (``--interventions``) watches the scene, not the reward: it
+reads ``ClassifierReward.operator_info``, the env's own info, as a person at the robot would.
+
+Data (HIL-SERL's recipe): positives are the success states of the corrections (expert episodes
+run to the time limit, so the puck sits on the goal for many steps); negatives are their other
+states plus rollouts of random actions and of the prior, 2-3x more than the positives. The
+prior needs rewards before it exists, so the classifier is trained twice: first on the
+corrections and the random rollouts (its labels train the prior), then with the prior's
+rollouts added (it gives the online reward). ``--classifier-extra RUN`` adds the states a
+finished run's classifier got wrong online, with their true labels: the second round.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+
+from hilserl.classifier import SOURCES, Labelled, SuccessClassifier
+from hilserl.io import RunFileError, safe_torch_load
+from hilserl.tasks import TaskSpec
+
+MISTAKES_CAP = 50_000  # online states the audit keeps where the classifier was wrong
+ONLINE_FILE = "classifier_online.pt"  # a run's online mistakes, for a second-round classifier
+
+
+def training_spec(spec: TaskSpec) -> TaskSpec:
+    """The task as the learner runs it in classifier mode: success never ends an episode."""
+    if not spec.success_termination:
+        raise ValueError(
+            f"task {spec.name!r} cannot run --reward classifier: its spec names no "
+            "success_termination env argument (the learner's env must not end on true success)"
+        )
+    return spec.with_(kwargs=dict(spec.kwargs) | {spec.success_termination: False})
+
+
+def rollouts(spec: TaskSpec, act, seeds, radius: float, source: str, episode0: int) -> Labelled:
+    """Labelled states (each step's next observation and its true success) of ``act(obs)``."""
+    env = spec.make_env(radius)
+    obs_l, lab_l, ep_l = [], [], []
+    for i, s in enumerate(seeds):
+        obs, _ = env.reset(seed=int(s))
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(np.asarray(act(obs), dtype=np.float32))
+            obs_l.append(obs)
+            lab_l.append(spec.read_success(info, radius))
+            ep_l.append(episode0 + i)
+            done = term or trunc
+    env.close()
+    n = len(lab_l)
+    return Labelled(
+        np.asarray(obs_l, np.float32), np.asarray(lab_l, bool), np.asarray(ep_l, np.int64),
+        np.full(n, SOURCES.index(source), np.int8),
+    )  # fmt: skip
+
+
+def corrections_labelled(corr: dict) -> Labelled:
+    """The corrections' next states with their per-step labels (``corr["label"]``)."""
+    n = corr["next_obs"].shape[0]
+    ends = ((corr["terminated"] + corr["truncated"]) > 0).numpy() if n else np.zeros(0, bool)
+    episode = np.concatenate([[0], np.cumsum(ends)[:-1]]).astype(np.int64) if n else ends
+    return Labelled(
+        corr["next_obs"].numpy(), corr["label"].bool().numpy(), episode,
+        np.full(n, SOURCES.index("corrections"), np.int8),
+    )  # fmt: skip
+
+
+def relabel(corr: dict, clf: SuccessClassifier, tau: float, oracle: bool = False) -> dict:
+    """The corrections with the classifier's reward and terminal flags (what the learner sees);
+    ``oracle``: with their true labels instead."""
+    pred = (
+        corr["label"].bool()
+        if oracle
+        else torch.as_tensor(clf.prob(corr["next_obs"].numpy()) > tau)
+    )
+    out = dict(corr)
+    out["reward"] = pred.float()
+    out["terminated"] = pred.to(corr["terminated"].dtype)
+    return out
+
+
+def online_extra(run_dirs, obs_dim: int) -> Labelled:
+    """The states finished runs' classifiers got wrong online, with their true labels."""
+    parts = []
+    for k, d in enumerate(run_dirs):
+        path = Path(d) / ONLINE_FILE
+        if not path.is_file():
+            raise RunFileError(f"--classifier-extra: {d} has no {ONLINE_FILE} (not a finished "
+                               "--reward classifier run)")  # fmt: skip
+        ck = safe_torch_load(path)
+        try:
+            obs, label = ck["obs"].numpy().astype(np.float32), ck["label"].bool().numpy()
+        except (KeyError, AttributeError, TypeError):
+            raise RunFileError(f"{path} is not a hilserl classifier audit file") from None
+        if len(label) == 0:
+            continue  # that classifier made no mistakes online
+        if obs.ndim != 2 or obs.shape[1] != obs_dim or len(label) != len(obs):
+            raise RunFileError(f"{path}: states of shape {obs.shape}, the task's are {obs_dim}-d")
+        n = len(label)
+        # every state its own "episode": they come from many, and all go to training
+        ep = np.arange(n, dtype=np.int64) + 10**9 * (k + 1)
+        parts.append(Labelled(obs, label, ep, np.full(n, SOURCES.index("online"), np.int8)))
+    return Labelled.concat(parts) if parts else None
+
+
+class Audit:
+    """What the classifier claimed online against the true success (the learner never sees it):
+    per-step confusion counts, episodes it ended and how many of those on a false positive,
+    flushed at each evaluation; and the states it got wrong, for a second round."""
+
+    KEYS = ("tp", "fp", "fn", "tn", "pred_ends", "fp_ends", "episodes")
+
+    def __init__(self):
+        self.total = dict.fromkeys(self.KEYS, 0)
+        self.interval = dict.fromkeys(self.KEYS, 0)
+        self.mistakes_obs: list[np.ndarray] = []
+        self.mistakes_label: list[bool] = []
+
+    def step(self, obs: np.ndarray, pred: bool, true: bool, ended: bool) -> None:
+        key = ("tp" if true else "fp") if pred else ("fn" if true else "tn")
+        for d in (self.total, self.interval):
+            d[key] += 1
+            d["episodes"] += int(ended)
+            d["pred_ends"] += int(pred)
+            d["fp_ends"] += int(pred and not true)
+        if pred != true and len(self.mistakes_label) < MISTAKES_CAP:
+            self.mistakes_obs.append(np.asarray(obs, np.float32))
+            self.mistakes_label.append(bool(true))
+
+    def flush(self, curve: dict, step: int) -> None:
+        curve.setdefault("steps", []).append(step)
+        for k, v in self.interval.items():
+            curve.setdefault(k, []).append(v)
+        self.interval = dict.fromkeys(self.KEYS, 0)
+
+    def state(self) -> dict:
+        obs = np.stack(self.mistakes_obs) if self.mistakes_obs else np.zeros((0, 0), np.float32)
+        return {
+            "total": dict(self.total),
+            "interval": dict(self.interval),
+            "obs": torch.as_tensor(obs),
+            "label": torch.as_tensor(np.asarray(self.mistakes_label, bool)),
+        }
+
+    def load(self, s: dict) -> None:
+        self.total = {k: int(s["total"][k]) for k in self.KEYS}
+        self.interval = {k: int(s["interval"][k]) for k in self.KEYS}
+        self.mistakes_obs = list(s["obs"].numpy()) if s["obs"].numel() else []
+        self.mistakes_label = [bool(b) for b in s["label"].tolist()]
+
+
+class ClassifierReward(gym.Wrapper):
+    """The learner's env in classifier mode: reward ``1[p(s') > tau]``, the episode ends on the
+    first predicted success (or on the env's own non-success termination, or its time limit),
+    and ``info`` holds only ``classifier_prob`` and ``predicted_success``. The env's own info is
+    kept in ``operator_info`` for the human stand-in; its reward is dropped."""
+
+    def __init__(self, env: gym.Env, clf: SuccessClassifier, tau: float, spec: TaskSpec,
+                 radius: float, oracle: bool = False):  # fmt: skip
+        super().__init__(env)
+        self.oracle = oracle  # the control: the true success is the verdict
+        self.clf, self.tau, self.task, self.radius = clf, float(tau), spec, float(radius)
+        self.audit = Audit()
+        self.operator_info: dict = {}
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self.operator_info = info
+        return obs, {}
+
+    def step(self, action):
+        obs, _, term, trunc, info = self.env.step(action)
+        p = float(self.clf.prob(obs))
+        true = self.task.read_success(info, self.radius)
+        pred = true if self.oracle else p > self.tau
+        self.operator_info = info
+        done = bool(term or trunc or pred)
+        self.audit.step(obs, pred, true, done)
+        return (
+            obs,
+            float(pred),
+            bool(term or pred),
+            trunc,
+            {
+                "classifier_prob": p,
+                "predicted_success": pred,
+            },
+        )
+
+
+class LearnedReward:
+    """What the online arms need of a classifier: a factory for the learner's env."""
+
+    def __init__(self, spec: TaskSpec, clf: SuccessClassifier, tau: float, oracle: bool = False):
+        self.spec, self.train_spec = spec, training_spec(spec)
+        self.clf, self.tau, self.oracle = clf, float(tau), oracle
+
+    def make_env(self, radius: float) -> ClassifierReward:
+        return ClassifierReward(self.train_spec.make_env(radius), self.clf, self.tau, self.spec,
+                                radius, self.oracle)  # fmt: skip
+
+
+def claims(spec: TaskSpec, policy, clf, tau: float, seeds, radius: float) -> dict:
+    """The classifier's claims about a policy on held-out seeds, against the truth: episodes it
+    would have ended as successes, and how many of them truly were (the final policy's check)."""
+    env = LearnedReward(spec, clf, tau).make_env(radius)
+    claimed = true_claims = 0
+    for s in seeds:
+        obs, _ = env.reset(seed=int(s))
+        done = False
+        while not done:
+            obs, r, term, trunc, _ = env.step(policy.act(obs[None], deterministic=True)[0])
+            done = term or trunc
+        if r > 0:
+            claimed += 1
+            true_claims += int(spec.read_success(env.operator_info, radius))
+    env.close()
+    n = len(seeds)
+    return {"episodes": n, "claimed": claimed, "claimed_true": true_claims}
+
+
+class ClassifierStage:
+    """The classifier's part of a run: ``first`` (before the prior), ``second`` (after it);
+    ``reward`` is then what the online arms are given. On ``--resume`` a saved classifier.pt
+    is loaded (validated) instead of training anew."""
+
+    FILE = "classifier.pt"
+
+    def __init__(self, cfg, spec: TaskSpec, dims, seeds: dict, out: Path):
+        from hilserl.classifier import ClassifierConfig
+
+        self.cfg, self.spec, self.dims, self.out = cfg, spec, dims, Path(out)
+        self.train_spec = training_spec(spec)
+        self.ccfg = ClassifierConfig(steps=cfg.classifier_steps)
+        labelling = list(seeds["labelling"])
+        half = len(labelling) // 2
+        self.random_seeds, self.prior_seeds = labelling[:half], labelling[half:]
+        self.info: dict = {"tau": cfg.classifier_tau}
+        self.clf: SuccessClassifier | None = None
+        self.wall = 0.0
+        self.path = self.out / self.FILE
+        self.loaded = cfg.resume and self.path.is_file()
+        # the control: the same data, classifier and pipeline, but the true success rewards
+        self.oracle = cfg.reward == "oracle"
+        self.info["oracle"] = self.oracle
+
+    def _fit(self, data: Labelled, stream: str) -> tuple[SuccessClassifier, dict]:
+        from hilserl.classifier import quality, split, train_classifier
+        from hilserl.seeding import torch_gen
+
+        gen = torch_gen(self.cfg.seed, stream)
+        train, held = split(data, self.ccfg.holdout, gen)
+        extra = online_extra(self.cfg.classifier_extra, self.dims.obs_dim)
+        if extra is not None:  # the second round: earlier runs' online mistakes, all to training
+            train = Labelled.concat([train, extra])
+        clf = train_classifier(train, self.ccfg, gen, self.dims.obs_scale)
+        tau = self.cfg.classifier_tau
+        q = {"data": train.counts(), "heldout_data": held.counts()}
+        return clf, q | {"heldout": quality(clf, held, tau), "train": quality(clf, train, tau)}
+
+    def first(self, corr: dict) -> dict:
+        """Corrections + random rollouts -> the first classifier; the corrections relabelled by
+        it (for the prior)."""
+        import time
+
+        if self.loaded:
+            return corr  # the prior is loaded from its state, the classifier below
+        t = time.perf_counter()
+        from hilserl.seeding import stream_seed
+
+        rng = np.random.default_rng(stream_seed(self.cfg.seed, "classifier/random"))
+        n, radius = self.dims.act_dim, self.cfg.success_radius
+        rand = lambda o: rng.uniform(-1, 1, n)  # noqa: E731
+        self.random = rollouts(self.train_spec, rand, self.random_seeds, radius, "random", 10**6)
+        self.corr_data = corrections_labelled(corr)
+        clf0, q = self._fit(Labelled.concat([self.corr_data, self.random]), "classifier/round0")
+        self.info["first"] = q
+        self.wall += time.perf_counter() - t
+        return relabel(corr, clf0, self.cfg.classifier_tau, self.oracle)
+
+    def second(self, corr: dict, prior) -> dict:
+        """+ the prior's rollouts -> the classifier the online phase uses (saved); the
+        corrections relabelled by it (for the replay)."""
+        import time
+
+        from hilserl.classifier import classifier_checkpoint, load_classifier
+        from hilserl.io import atomic_torch_save
+
+        t = time.perf_counter()
+        if self.loaded:
+            self.clf, _ = load_classifier(self.path, self.dims.obs_dim)
+            self.info |= safe_torch_load(self.path).get("info", {})
+        else:
+            act, radius = (lambda o: prior.act(o[None])[0]), self.cfg.success_radius
+            prior_data = rollouts(
+                self.train_spec, act, self.prior_seeds, radius, "prior", 2 * 10**6
+            )
+            data = Labelled.concat([self.corr_data, self.random, prior_data])
+            self.clf, q = self._fit(data, "classifier/round1")
+            self.info |= q
+            # the info is plain numbers: it travels in the weights_only checkpoint
+            atomic_torch_save(self.path, classifier_checkpoint(
+                self.clf, self.cfg.classifier_tau, {"info": self.info}))  # fmt: skip
+        self.wall += time.perf_counter() - t
+        return relabel(corr, self.clf, self.cfg.classifier_tau, self.oracle)
+
+    @property
+    def reward(self) -> LearnedReward:
+        return LearnedReward(self.spec, self.clf, self.cfg.classifier_tau, self.oracle)
+
+
+# a run "fails visibly" past these: its metrics carry the warning and the run prints it
+WARN_HELDOUT_FPR = 0.05
+WARN_HELDOUT_RECALL = 0.5
+WARN_FP_END_SHARE = 0.25
+
+
+def classifier_metrics(stage: ClassifierStage, results: dict, finals: dict, test_seeds, out: Path
+                       ) -> dict:  # fmt: skip
+    """metrics.json's ``classifier``: data, held-out quality, the online audit per arm (totals
+    and per interval), the final policies' claimed vs true successes on the test seeds, and
+    warnings; writes the HIL-SERL arm's online mistakes to ``classifier_online.pt``."""
+    from hilserl.io import atomic_torch_save
+
+    m = dict(stage.info)
+    online = {}
+    for arm, r in results.items():
+        tot = dict(r.audit["total"]) if r.audit is not None else {}
+        ends = tot.get("pred_ends", 0)
+        tot["fp_end_share"] = tot["fp_ends"] / ends if ends else None
+        tot["fp_end_of_episodes"] = (
+            tot["fp_ends"] / tot["episodes"] if tot.get("episodes") else None
+        )
+        online[arm] = {"total": tot, "curve": r.reward_audit}
+    m["online"] = online
+    m["test_claims"] = {
+        arm: claims(stage.spec, pol, stage.clf, stage.cfg.classifier_tau, test_seeds,
+                    stage.cfg.success_radius)
+        for arm, pol in finals.items()
+    }  # fmt: skip
+    warnings = []
+    q = m["heldout"] if not stage.oracle else {"fpr": 0.0, "recall": 1.0}  # its verdict is true
+    if q["fpr"] is None or q["fpr"] > WARN_HELDOUT_FPR:
+        warnings.append(f"held-out false-positive rate {q['fpr']} > {WARN_HELDOUT_FPR}")
+    if q["recall"] is None or q["recall"] < WARN_HELDOUT_RECALL:
+        warnings.append(f"held-out recall {q['recall']} < {WARN_HELDOUT_RECALL}")
+    for arm, o in online.items():
+        share = o["total"].get("fp_end_share")
+        if share is not None and share > WARN_FP_END_SHARE:
+            warnings.append(
+                f"{arm}: {share:.0%} of the episodes the classifier ended were false positives "
+                "(the learner is rewarded for failures)"
+            )
+        if o["total"].get("pred_ends", 0) == 0:
+            warnings.append(f"{arm}: the classifier never predicted success online (no reward)")
+    m["warnings"] = warnings
+    if "hil" in results and results["hil"].audit is not None:
+        a = results["hil"].audit
+        atomic_torch_save(out / ONLINE_FILE, {"obs": a["obs"], "label": a["label"]})
+    m["wall_s"] = round(stage.wall, 3)
+    return m
