@@ -1,4 +1,5 @@
-"""Corrections: full expert episodes on the task, one distinct reproducible seed each."""
+"""Corrections: full expert episodes on the task, one distinct reproducible seed each (or a
+Minari dataset's episodes)."""
 
 from __future__ import annotations
 
@@ -43,3 +44,23 @@ def collect_corrections(
     if labels:
         out["label"] = torch.tensor(step_wins, dtype=torch.bool)
     return out
+
+
+def corrections_for(cfg, spec: TaskSpec, seeds) -> dict:
+    """The task expert's episodes on the correction seeds, or a Minari dataset's episodes.
+    Classifier mode: on the learner's env (success does not end them), labelled per step."""
+    if cfg.reward in ("classifier", "oracle"):
+        from hilserl.experiment.learned_reward import training_spec
+
+        if cfg.corrections_from:
+            raise ValueError("--reward classifier needs the task's expert (per-step labels), "
+                             "not --corrections-from")  # fmt: skip
+        return collect_corrections(
+            training_spec(spec), seeds["corrections"], cfg.success_radius, labels=True
+        )
+    if not cfg.corrections_from:
+        return collect_corrections(spec, seeds["corrections"], cfg.success_radius)
+    from hilserl.minari_io import load_corrections
+
+    root = cfg.minari_root or None
+    return load_corrections(cfg.corrections_from, spec, cfg.corr_episodes, root)

@@ -28,7 +28,7 @@ from hilserl.experiment.build import (
     make_replay,
     sac_config,
 )
-from hilserl.experiment.corrections import collect_corrections
+from hilserl.experiment.corrections import corrections_for
 from hilserl.experiment.errors import Interrupted
 from hilserl.experiment.hooks import Hooks
 from hilserl.experiment.metrics import build_metrics, eval_dict
@@ -151,26 +151,6 @@ def _wait(job, hooks: Hooks):
             hooks.check_interrupt()
 
 
-def _corrections(cfg: RunConfig, spec: TaskSpec, seeds) -> dict:
-    """The task expert's episodes on the correction seeds, or a Minari dataset's episodes.
-    Classifier mode: on the learner's env (success does not end them), labelled per step."""
-    if cfg.reward in ("classifier", "oracle"):
-        from hilserl.experiment.learned_reward import training_spec
-
-        if cfg.corrections_from:
-            raise ValueError("--reward classifier needs the task's expert (per-step labels), "
-                             "not --corrections-from")  # fmt: skip
-        return collect_corrections(
-            training_spec(spec), seeds["corrections"], cfg.success_radius, labels=True
-        )
-    if not cfg.corrections_from:
-        return collect_corrections(spec, seeds["corrections"], cfg.success_radius)
-    from hilserl.minari_io import load_corrections
-
-    root = cfg.minari_root or None
-    return load_corrections(cfg.corrections_from, spec, cfg.corr_episodes, root)
-
-
 def _picklable(obj) -> bool:
     try:
         pickle.dumps(obj)
@@ -234,7 +214,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
         corr.pop("fingerprint")
         check_corrections(corr, corr_path)
     else:
-        corr = _corrections(cfg, spec, seeds)
+        corr = corrections_for(cfg, spec, seeds)
         atomic_torch_save(corr_path, corr | {"fingerprint": fingerprint(cfg)})
     wall["corrections"] = time.perf_counter() - t
     say(
@@ -253,7 +233,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     # -- AWAC prior (classifier mode: on corrections the first classifier relabelled)
     stage, learner_corr = None, corr
     if classify:
-        from hilserl.experiment.learned_reward import ClassifierStage
+        from hilserl.experiment.classifier_stage import ClassifierStage, summary_line
 
         stage = ClassifierStage(cfg, spec, dims, seeds, out)
         learner_corr = stage.first(corr)
@@ -264,7 +244,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     if stage is not None:  # the classifier the online phase uses: + the prior's rollouts
         learner_corr = stage.second(corr, TorchPolicy(actor))
         wall["classifier"] = stage.wall
-        say(_classifier_line(stage.info))
+        say(summary_line(stage.info))
     prior_val = val(TorchPolicy(actor))
     prior_test = test(TorchPolicy(actor))
     say(
@@ -326,7 +306,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     m["task"] = spec.name
     m["reward"] = cfg.reward or str(spec.kwargs.get("reward_type", "env"))
     if stage is not None:
-        from hilserl.experiment.learned_reward import classifier_metrics
+        from hilserl.experiment.classifier_stage import classifier_metrics
 
         m["classifier"] = classifier_metrics(stage, results, finals, seeds["test"], out)
         for line in m["classifier"]["warnings"]:
@@ -336,16 +316,6 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     atomic_write_json(out / METRICS, m)
     _artefacts(cfg, spec, dims, m, results, tests, hooks, out, seeds)
     return m
-
-
-def _classifier_line(info: dict) -> str:
-    q, d = info["heldout"], info["data"]
-    f = lambda v: "n/a" if v is None else f"{v:.3f}"  # noqa: E731
-    return (
-        f"classifier: {d['positives']} positives, {d['negatives']} negatives; held out: "
-        f"precision {f(q['precision'])}, recall {f(q['recall'])}, false-positive rate "
-        f"{f(q['fpr'])} (tau {info['tau']})"
-    )
 
 
 def _artefacts(cfg, spec, dims, m, results, tests, hooks, out: Path, seeds) -> None:
