@@ -242,6 +242,17 @@ def apply_preset(parser, argv: list[str], ns: argparse.Namespace) -> argparse.Na
     return ns
 
 
+def _interventions_shorthand(argv: list[str]) -> list[str]:
+    """``--interventions human`` (or ``scripted``) -> ``--interventions --intervener human``."""
+    out: list[str] = []
+    for i, a in enumerate(argv):
+        if i and argv[i - 1] == "--interventions" and a in ("human", "scripted"):
+            out += ["--intervener", a]
+        else:
+            out.append(a)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     from hilserl.experiment import Interrupted, NumericalFault
     from hilserl.sweep import SweepFailed
@@ -250,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     if os.getcwd() not in sys.path and "" not in sys.path:
         sys.path.insert(0, os.getcwd())
     parser = build_parser()
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = _interventions_shorthand(list(sys.argv[1:] if argv is None else argv))
     ns = parser.parse_args(argv)
     prog = f"hilserl {ns.cmd}"
     try:

@@ -174,6 +174,18 @@ class RunConfig:
     intervene_min_dist: float = opt(
         0.03, "never intervene while the task's metric is below this", domain=(0, None)
     )
+    intervener: str = opt(
+        "scripted",
+        "who intervenes: scripted (the task's expert behind the stall rule) or human (you, in "
+        "a live window: `--interventions human` is short for --interventions --intervener human)",
+    )
+    human_speed: float = opt(
+        1.0, "human intervener: the window's pace, x real time (0: as fast as it goes)",
+        domain=(0, 100),
+    )  # fmt: skip
+    human_replay: str = opt(
+        "", "human intervener: replay the recorded session of this finished run (no window)"
+    )
     # ---- the reward (issue: HIL-SERL's learned reward) ---------------------------------------
     reward: str = opt(
         "",
@@ -321,6 +333,12 @@ class RunConfig:
             raise ValueError(
                 f"--reward must be dense, sparse, classifier or oracle, got {self.reward!r}"
             )
+        if self.intervener not in ("scripted", "human"):
+            raise ValueError(f"--intervener must be scripted or human, got {self.intervener!r}")
+        if self.intervener == "human" and not self.interventions:
+            raise ValueError("--intervener human needs --interventions")
+        if self.human_replay and self.intervener != "human":
+            raise ValueError("--human-replay needs --interventions human")
         if self.classifier_extra and self.reward != "classifier":
             raise ValueError("--classifier-extra needs --reward classifier")
         if self.preset not in ("", *PRESETS):

@@ -7,7 +7,8 @@ expert, so a stall rule on it would misfire.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 
 @dataclass
@@ -22,6 +23,8 @@ class Intervener:
     best: float = float("inf")
     stall: int = 0
     left: int = 0
+    expert: Any = field(default=None, repr=False)  # who drives when it intervenes
+    closed = False  # a live operator's window can stop a run; a script never does
 
     def reset(self) -> None:
         self.best, self.stall, self.left = float("inf"), 0, 0
@@ -40,8 +43,46 @@ class Intervener:
         if self.stall >= self.patience and metric > self.min_dist:
             self.left, self.stall = self.steps, 0
 
+    def act(self, obs):
+        return self.expert.act(obs)
+
+    def mark(self) -> int:
+        return 0  # a script never marks an episode (see hilserl.human)
+
+    def hud(self, **status) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
     def state(self) -> dict:
         return {"best": self.best, "stall": self.stall, "left": self.left}
 
     def load(self, s: dict) -> None:
         self.best, self.stall, self.left = float(s["best"]), int(s["stall"]), int(s["left"])
+
+
+def make_intervener(cfg, spec, env):
+    """The run's intervener: the scripted stand-in (the task's expert behind the stall rule), or
+    a person (``--intervener human``: a live window, or ``--human-replay RUN``'s recording)."""
+    if cfg.intervener != "human":
+        expert = spec.make_expert()
+        return Intervener(cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_dist,
+                          expert=expert)  # fmt: skip
+    from pathlib import Path
+
+    from hilserl.human import HumanIntervener
+    from hilserl.io import RunFileError, safe_torch_load
+
+    recorded = None
+    if cfg.human_replay:
+        path = Path(cfg.human_replay) / INTERVENTIONS_FILE
+        ck = safe_torch_load(path)
+        if not isinstance(ck, dict) or "human" not in ck:
+            raise RunFileError(f"{path} holds no recorded human session")
+        recorded = ck["human"]
+    shot = Path(cfg.out) / "viewer.png" if not recorded else None
+    return HumanIntervener(env, cfg.human_speed, recorded, shot)
+
+
+INTERVENTIONS_FILE = "interventions.pt"  # per online step: is_intervention, operator's action

@@ -24,8 +24,8 @@ import torch
 from hilserl.config import RunConfig
 from hilserl.evaluate import Evaluator
 from hilserl.experiment.build import check_finite
-from hilserl.experiment.errors import NumericalFault
-from hilserl.experiment.interventions import Intervener
+from hilserl.experiment.errors import Interrupted, NumericalFault
+from hilserl.experiment.interventions import INTERVENTIONS_FILE, Intervener, make_intervener
 from hilserl.experiment.snapshot import check_fingerprint, check_state_finite, damaged, fingerprint
 from hilserl.io import RunFileError, atomic_torch_save, safe_torch_load
 from hilserl.policies import TorchPolicy
@@ -162,8 +162,14 @@ def train_arm(
     act_dim = env.action_space.shape[0]
     rng = np.random.default_rng(stream_seed(cfg.seed, f"{arm}/warmup"))
     use_iv = cfg.interventions and arm == "hil"
-    expert = spec.make_expert() if use_iv else None
-    intervener = Intervener(cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_dist)
+    intervener = (
+        make_intervener(cfg, spec, env)
+        if use_iv
+        else Intervener(cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_dist)
+    )
+    # per online step: did the operator drive, and with what action (gym-hil's is_intervention)
+    iv_log: dict[str, list] = {"is_intervention": [], "action": []}
+    sparse = cfg.reward in ("classifier", "oracle") or spec.kwargs.get("reward_type") == "sparse"
     res, start = ArmResult(), 0
     policy = TorchPolicy(sac.actor, sac.gen)
     meter = DiagMeter()
@@ -201,6 +207,7 @@ def train_arm(
             "env": tape.state(),
             "rng": rng.bit_generator.state,
             "intervener": intervener.state(),
+            "iv_log": _log_tensors(iv_log, act_dim),
             "ep_iv": ep_iv,
             "result": dataclasses.asdict(res) | {"wall": res.wall + time.perf_counter() - t0},
             "audit": audit.state() if audit is not None else None,
@@ -218,6 +225,8 @@ def train_arm(
             tape.restore(snap["env"], obs)
             rng.bit_generator.state = snap["rng"]
             intervener.load(snap["intervener"])
+            if "iv_log" in snap:
+                iv_log = {k: list(v.numpy()) for k, v in snap["iv_log"].items()}
             ep_iv = bool(snap["ep_iv"])
             res = ArmResult(**snap["result"])
             start = int(snap["step"])
@@ -225,6 +234,7 @@ def train_arm(
             if audit is not None:  # after the replay of the episode, which the audit also saw
                 audit.load(snap["audit"])
         if snap["done"]:
+            intervener.close()
             env.close()
             res.audit = audit.state() if audit is not None else None
             return res
@@ -238,8 +248,13 @@ def train_arm(
     for step in range(start + 1, budget + 1):
         hooks.check_interrupt()
         by_expert = use_iv and intervener.should_intervene()
+        if intervener.closed:  # the operator closed the window: keep every step taken so far
+            save(step - 1, obs, False)
+            intervener.close()
+            env.close()
+            raise Interrupted("the operator closed the window")
         if by_expert:
-            action = np.asarray(expert.act(obs), dtype=np.float32)
+            action = np.asarray(intervener.act(obs), dtype=np.float32)
             res.interventions += 1
             ep_iv = True
         elif step <= learning_starts:
@@ -249,6 +264,15 @@ def train_arm(
             if not np.isfinite(action).all():
                 raise NumericalFault(f"non-finite action in phase {arm} at step {step}")
         nxt, reward, term, trunc, info = tape.step(action)
+        if use_iv:
+            iv_log["is_intervention"].append(by_expert)
+            iv_log["action"].append(action if by_expert else np.full(act_dim, np.nan, np.float32))
+            mark = intervener.mark()  # a person's key: success / failure end it, reset cuts it
+            if mark in (1, 2):
+                term = True
+                reward = 1.0 if mark == 1 and sparse else reward
+            elif mark == 3:
+                trunc = True
         replay.add(obs, action, reward, nxt, term, trunc)
         if by_expert:  # HIL-SERL keeps intervention data in both buffers
             replay.add_corrections(obs, action, reward, nxt, term, trunc)
@@ -262,6 +286,10 @@ def train_arm(
             res.episodes += 1
             res.iv_episodes += int(ep_iv)
             ep_iv = False
+        if use_iv:
+            last = res.curve["success_rate"][-1] if res.curve["success_rate"] else float("nan")
+            intervener.hud(step=step, budget=budget, episode=res.episodes + 1,
+                           iv_steps=res.interventions, last_eval=f"{last:.2f} success")  # fmt: skip
 
         if step > learning_starts:
             for k in range(cfg.utd):
@@ -283,5 +311,20 @@ def train_arm(
     save(budget, obs, True)
     res.wall += time.perf_counter() - t0
     res.audit = audit.state() if audit is not None else None
+    if use_iv:
+        record = {"is_intervention": _log_tensors(iv_log, act_dim)["is_intervention"],
+                  "action": _log_tensors(iv_log, act_dim)["action"]}  # fmt: skip
+        if hasattr(intervener, "log"):
+            record["human"] = intervener.log.state()
+        atomic_torch_save(Path(cfg.out) / INTERVENTIONS_FILE, record)
+    intervener.close()
     env.close()
     return res
+
+
+def _log_tensors(iv_log: dict, act_dim: int) -> dict:
+    acts = np.asarray(iv_log["action"], np.float32).reshape(-1, act_dim)
+    return {
+        "is_intervention": torch.as_tensor(np.asarray(iv_log["is_intervention"], bool)),
+        "action": torch.as_tensor(acts),
+    }

@@ -68,6 +68,11 @@ def run(config: RunConfig, task: TaskSpec | None = None) -> dict:
     envs, see ``hilserl.api``)."""
     spec = task if task is not None else config.task()
     spec = spec.with_reward(config.reward)  # classifier: evaluated on the sparse env
+    if config.interventions and config.intervener == "human" and not config.human_replay:
+        from hilserl.human import display_problem
+
+        if display_problem():
+            raise ValueError(display_problem())
     cfg = config.resolved(spec)
     cfg.validate()
     dims = Dims.of(spec)

@@ -89,6 +89,10 @@ class Arm2LinkEnv(MujocoEnv):
     def fingertip(self) -> np.ndarray:
         return self.data.site_xpos[self._tip, :2].copy()
 
+    def fingertip_height(self) -> float:
+        """The fingertip's z (m): the plane a teleoperator's cursor drives it in."""
+        return float(self.data.site_xpos[self._tip, 2])
+
     def arm_q(self) -> np.ndarray:
         return self.data.qpos[self._arm_qpos].copy()
 

@@ -1,0 +1,294 @@
+"""A real human in the loop: take over from the policy in a live MuJoCo window during online
+training (``hilserl run --interventions human``), and replay a recorded session bit-identically.
+
+The person is one more intervener behind the scripted stand-in's interface (``should_intervene``
+once per online step, ``act``, ``observe``, ``reset``, ``state``/``load``), so their steps go
+where scripted interventions go: both buffers, counted as online samples.
+
+Controls (the window must have focus):
+
+- **hold SPACE, or the left mouse button**: take over. With the mouse held, the fingertip follows
+  the cursor; with SPACE, the arrow keys move its target (1 cm a step). Release: the policy
+  drives again. The fingertip is driven through the task's IK and joint PD law, as the scripted
+  expert drives it.
+- **S** / **F**: mark the episode a success / a failure; it ends there (terminated), as gym-hil's
+  wrappers do. On a sparse-reward task a success mark also gives reward 1.
+- **R**: reset the episode (truncated: no terminal flag).
+- **Esc, Q, or closing the window**: stop the run safely. Its state is saved at that step;
+  ``hilserl run --out DIR --resume`` (same flags) continues, with the window again.
+
+What each online step's input was -- taken over or not, the fingertip target, the key mark -- is
+recorded with the run (``interventions.pt``), so ``--human-replay RUN`` re-runs the session
+without a window, exactly: the same inputs through the same IK give the same actions, and
+everything else in a run is already deterministic under its seed.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import torch
+
+from scripted_expert.kinematics import KD, KP, ik, joint_angles, joint_pd
+
+MARKS = ("none", "success", "failure", "reset")
+ARROW_STEP = 0.01  # m the target moves per online step while an arrow key is held
+CARROT = 0.05  # the fingertip chases a point at most this far ahead (m)
+WINDOW = 560  # px
+HUD_LABELS = (
+    "driving", "step", "episode", "intervention rate", "latest eval", "",
+    "hold SPACE/mouse: take over", "S/F: success/failure  R: reset  Esc: stop",
+)  # fmt: skip
+
+
+def display_problem() -> str | None:
+    """Why a window cannot open here, in one line, or None."""
+    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return None
+    return ("--interventions human needs a display, and DISPLAY is unset (headless machine?): "
+            "run it in a desktop session or under xvfb-run, or replay a recorded session "
+            "with --human-replay RUN")  # fmt: skip
+
+
+def teleop_action(env, target: np.ndarray) -> np.ndarray:
+    """The motor command driving the arm's fingertip towards ``target`` (world xy): a carrot
+    along the straight line, closed-form IK, the joint PD law. Reads the env, as a person
+    watching it would."""
+    u = env.unwrapped
+    tip, q, qd = u.fingertip(), u.arm_q(), u.arm_qvel()
+    step = np.asarray(target, np.float64) - tip
+    n = float(np.linalg.norm(step))
+    carrot = tip + step * min(1.0, CARROT / max(n, 1e-9))
+    obs = np.concatenate([np.cos(q), np.sin(q)])  # joint_angles reads cos q, sin q
+    return joint_pd(ik(carrot), joint_angles(obs), qd, KP, KD)
+
+
+class InputLog:
+    """One entry per online step: taken over, the fingertip target (xy), the key mark."""
+
+    def __init__(self):
+        self.takeover: list[bool] = []
+        self.target: list[tuple[float, float]] = []
+        self.mark: list[int] = []
+
+    def __len__(self) -> int:
+        return len(self.mark)
+
+    def append(self, takeover: bool, target, mark: int) -> None:
+        self.takeover.append(bool(takeover))
+        self.target.append((float(target[0]), float(target[1])))
+        self.mark.append(int(mark))
+
+    def state(self) -> dict:
+        return {
+            "takeover": torch.as_tensor(self.takeover, dtype=torch.bool),
+            "target": torch.as_tensor(np.asarray(self.target, np.float64).reshape(-1, 2)),
+            "mark": torch.as_tensor(self.mark, dtype=torch.int8),
+        }
+
+    def load(self, s: dict) -> None:
+        self.takeover = [bool(b) for b in s["takeover"].tolist()]
+        self.target = [tuple(map(float, t)) for t in s["target"].tolist()]
+        self.mark = [int(m) for m in s["mark"].tolist()]
+
+
+class Viewer:
+    """A GLFW window on the task's scene (its fixed top camera): keys and mouse in, the scene
+    and a status overlay out, paced to ``speed`` x real time (0: as fast as it goes)."""
+
+    def __init__(self, env, speed: float = 1.0, title: str = "hilserl: human in the loop"):
+        import glfw
+        import mujoco
+
+        self.glfw, self.mj = glfw, mujoco
+        if not glfw.init():
+            raise RuntimeError("cannot open a window: GLFW failed to initialise")
+        self.win = glfw.create_window(WINDOW, WINDOW, title, None, None)
+        if not self.win:
+            glfw.terminate()
+            raise RuntimeError("cannot open a window (no OpenGL on this display?)")
+        glfw.make_context_current(self.win)
+        glfw.swap_interval(0)
+        u = env.unwrapped
+        self.model, self.data = u.model, u.data
+        self.ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        self.scene = mujoco.MjvScene(self.model, maxgeom=1000)
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+        self.cam, self.opt = mujoco.MjvCamera(), mujoco.MjvOption()
+        cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
+        if cam_id < 0:
+            raise RuntimeError("the task's model has no 'top' camera to drive from")
+        self.cam.type, self.cam.fixedcamid, self.cam_id = (
+            mujoco.mjtCamera.mjCAMERA_FIXED,
+            cam_id,
+            cam_id,
+        )
+        self.dt = float(u.dt) / speed if speed > 0 else 0.0
+        self.keys: set[int] = set()  # held
+        self.mouse = False
+        self.marks: list[int] = []  # pressed since the last poll
+        self.stop = False
+        self.last = time.perf_counter()
+        glfw.set_key_callback(self.win, self._on_key)
+        glfw.set_mouse_button_callback(self.win, self._on_mouse)
+
+    def _on_key(self, win, key, scancode, action, mods) -> None:
+        g = self.glfw
+        if action == g.PRESS:
+            self.keys.add(key)
+            marks = {g.KEY_S: 1, g.KEY_F: 2, g.KEY_R: 3}
+            if key in marks:
+                self.marks.append(marks[key])
+            if key in (g.KEY_ESCAPE, g.KEY_Q):
+                self.stop = True
+        elif action == g.RELEASE:
+            self.keys.discard(key)
+
+    def _on_mouse(self, win, button, action, mods) -> None:
+        if button == self.glfw.MOUSE_BUTTON_LEFT:
+            self.mouse = action == self.glfw.PRESS
+
+    def poll(self) -> None:
+        self.glfw.poll_events()
+        self.stop = self.stop or bool(self.glfw.window_should_close(self.win))
+
+    def arrows(self) -> np.ndarray:
+        g = self.glfw
+        held = lambda k: float(k in self.keys)  # noqa: E731
+        return np.array([held(g.KEY_RIGHT) - held(g.KEY_LEFT), held(g.KEY_UP) - held(g.KEY_DOWN)])
+
+    def cursor_xy(self, z: float) -> np.ndarray:
+        """The point on the plane at height ``z`` under the mouse cursor (world xy)."""
+        g = self.glfw
+        x, y = g.get_cursor_pos(self.win)
+        w, h = g.get_window_size(self.win)
+        fovy = np.deg2rad(self.model.cam_fovy[self.cam_id])
+        half = np.tan(fovy / 2)
+        # the camera looks down its -z axis, x right, y up; pixels grow right and down
+        ray_cam = np.array([(2 * x / w - 1) * half * w / h, (1 - 2 * y / h) * half, -1.0])
+        rot = self.data.cam_xmat[self.cam_id].reshape(3, 3)
+        ray, origin = rot @ ray_cam, self.data.cam_xpos[self.cam_id]
+        s = (z - origin[2]) / ray[2] if abs(ray[2]) > 1e-9 else 0.0
+        return (origin + s * ray)[:2]
+
+    def draw(self, left: str, right: str) -> None:
+        mj, g = self.mj, self.glfw
+        w, h = g.get_framebuffer_size(self.win)
+        vp = mj.MjrRect(0, 0, w, h)
+        mj.mjv_updateScene(self.model, self.data, self.opt, None, self.cam,
+                           mj.mjtCatBit.mjCAT_ALL, self.scene)  # fmt: skip
+        mj.mjr_render(vp, self.scene, self.ctx)
+        mj.mjr_overlay(mj.mjtFont.mjFONT_NORMAL, mj.mjtGridPos.mjGRID_TOPLEFT, vp, left, right,
+                       self.ctx)  # fmt: skip
+        g.swap_buffers(self.win)
+        wait = self.dt - (time.perf_counter() - self.last)
+        if wait > 0:
+            time.sleep(wait)
+        self.last = time.perf_counter()
+
+    def screenshot(self) -> np.ndarray:
+        w, h = self.glfw.get_framebuffer_size(self.win)
+        rgb = np.zeros((h, w, 3), np.uint8)
+        self.mj.mjr_readPixels(rgb, None, self.mj.MjrRect(0, 0, w, h), self.ctx)
+        return rgb[::-1]
+
+    def close(self) -> None:
+        self.ctx.free()
+        self.glfw.destroy_window(self.win)
+        self.glfw.terminate()
+
+
+class HumanIntervener:
+    """The person (live, through a ``Viewer``) or their recorded inputs (``recorded``: an
+    ``InputLog`` state) behind the intervener interface."""
+
+    def __init__(self, env, speed: float = 1.0, recorded: dict | None = None, screenshot=None):
+        self.env = env
+        self.log = InputLog()
+        self.replay: InputLog | None = None
+        if recorded is not None:
+            self.replay = InputLog()
+            self.replay.load(recorded)
+        self.viewer = Viewer(env, speed) if recorded is None else None
+        self.target = np.zeros(2)
+        self.driving = False
+        self.pending_mark = 0
+        self.closed = False
+        self.screenshot_path = screenshot  # written once, at the first takeover
+
+    # ---- the intervener interface --------------------------------------------------------
+    def should_intervene(self) -> bool:
+        i = len(self.log)
+        if self.replay is not None:
+            if i >= len(self.replay):
+                raise ValueError(f"--human-replay: the recorded session ends after {i} steps")
+            take, target, mark = self.replay.takeover[i], self.replay.target[i], self.replay.mark[i]
+        else:
+            take, target, mark = self._live()
+            if self.closed:
+                return False  # the step is not taken: nothing recorded for it
+        self.log.append(take, target, mark)
+        self.driving, self.target, self.pending_mark = take, np.asarray(target), mark
+        return take
+
+    def _live(self):
+        v = self.viewer
+        v.poll()
+        if v.stop:
+            self.closed = True
+            return False, (0.0, 0.0), 0
+        take = v.mouse or v.glfw.KEY_SPACE in v.keys
+        u = self.env.unwrapped
+        tip = u.fingertip()
+        if take and v.mouse:
+            target = v.cursor_xy(u.fingertip_height())
+        elif take:
+            start = self.target if self.driving else tip
+            target = start + ARROW_STEP * v.arrows()
+        else:
+            target = tip
+        mark = v.marks.pop(0) if v.marks else 0
+        return take, tuple(target), mark
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return teleop_action(self.env, self.target)
+
+    def mark(self) -> int:
+        m, self.pending_mark = self.pending_mark, 0
+        return m
+
+    def observe(self, progress: float, metric: float, was_expert: bool) -> None:
+        pass  # the person judges for themselves
+
+    def reset(self) -> None:
+        self.driving = False
+
+    def hud(self, step: int, budget: int, episode: int, iv_steps: int, last_eval: str) -> None:
+        if self.viewer is None:
+            return
+        who = "YOU" if self.driving else "policy"
+        rate = iv_steps / max(step, 1)
+        left = "\n".join(HUD_LABELS)
+        right = f"{who}\n{step:,} / {budget:,}\n{episode}\n{rate:.2f}\n{last_eval}\n\n\n"
+        self.viewer.draw(left, right)
+        if self.driving and self.screenshot_path is not None:
+            from PIL import Image
+
+            Image.fromarray(self.viewer.screenshot()).save(self.screenshot_path)
+            self.screenshot_path = None
+
+    def state(self) -> dict:
+        return {"log": self.log.state(), "driving": self.driving,
+                "target": torch.as_tensor(self.target)}  # fmt: skip
+
+    def load(self, s: dict) -> None:
+        self.log.load(s["log"])
+        self.driving, self.target = bool(s["driving"]), s["target"].numpy().astype(np.float64)
+
+    def close(self) -> None:
+        if self.viewer is not None:
+            self.viewer.close()
+            self.viewer = None
