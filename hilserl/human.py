@@ -113,7 +113,7 @@ class Viewer:
         glfw.swap_interval(0)
         u = env.unwrapped
         self.model, self.data = u.model, u.data
-        self.ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        self.ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
         self.scene = mujoco.MjvScene(self.model, maxgeom=1000)
         self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
