@@ -77,7 +77,8 @@ def table(settings: dict[str, list[dict]], against: str) -> tuple[list[str], lis
             diffs.append(
                 f"s{r['seed']} [{lo:+.2f}, {hi:+.2f}]{'*' if excludes_zero(lo, hi) else ''}"
             )
-        clf = [r["classifier"] for r in runs if r.get("classifier")]
+        # the oracle's classifier is trained (the same pipeline) but never rewards: not shown
+        clf = [r["classifier"] for r in runs if r.get("classifier") and r["reward"] != "oracle"]
         quality = " ; ".join(
             f"{_f(c['heldout']['precision'])}/{_f(c['heldout']['recall'])}/{_f(c['heldout']['fpr'])}"
             for c in clf

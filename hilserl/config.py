@@ -208,6 +208,12 @@ class RunConfig:
         nargs="*",
         sweep=False,
     )
+    classifier_extra_kind: str = opt(
+        "all",
+        "--classifier-extra: which mistakes join: all (false positives as negatives and false "
+        "negatives as positives) or false_positives (only the failure states it called "
+        "successes, HIL-SERL's 'failure modes')",
+    )
     arms: str = opt(
         "hil,scratch", "online arms to run, comma-separated (ablations may skip scratch)"
     )
@@ -339,6 +345,11 @@ class RunConfig:
             raise ValueError("--intervener human needs --interventions")
         if self.human_replay and self.intervener != "human":
             raise ValueError("--human-replay needs --interventions human")
+        if self.classifier_extra_kind not in ("all", "false_positives"):
+            raise ValueError(
+                "--classifier-extra-kind must be all or false_positives, got "
+                f"{self.classifier_extra_kind!r}"
+            )
         if self.classifier_extra and self.reward != "classifier":
             raise ValueError("--classifier-extra needs --reward classifier")
         if self.preset not in ("", *PRESETS):

@@ -243,3 +243,16 @@ def test_render_shows_the_classifier_beside_the_true_success(tmp_path, hilserl_c
     p = subprocess.run([*hilserl_cmd, "render", "--classifier", "--out", str(tmp_path / "w.mp4")],
                        capture_output=True, text=True)  # fmt: skip
     assert p.returncode != 0 and "needs --run" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_online_extra_takes_all_mistakes_or_only_the_false_positives(tmp_path):
+    obs = torch.arange(3 * 18, dtype=torch.float32).reshape(3, 18)
+    atomic_torch_save(
+        tmp_path / L.ONLINE_FILE, {"obs": obs, "label": torch.tensor([True, False, False])}
+    )
+    every = L.online_extra([tmp_path], 18)
+    assert every.label.tolist() == [True, False, False]
+    fps = L.online_extra([tmp_path], 18, "false_positives")
+    assert fps.label.tolist() == [False, False] and np.array_equal(fps.obs, obs[1:].numpy())
+    with pytest.raises(ValueError, match="classifier-extra-kind"):
+        RunConfig(env_id="pusher_push", classifier_extra_kind="fn").validate()

@@ -61,7 +61,9 @@ class ClassifierStage:
 
         gen = torch_gen(self.cfg.seed, stream)
         train, held = split(data, self.ccfg.holdout, gen)
-        extra = online_extra(self.cfg.classifier_extra, self.dims.obs_dim)
+        extra = online_extra(
+            self.cfg.classifier_extra, self.dims.obs_dim, self.cfg.classifier_extra_kind
+        )
         if extra is not None:  # the second round: earlier runs' online mistakes, all to training
             train = Labelled.concat([train, extra])
         clf = train_classifier(train, self.ccfg, gen, self.dims.obs_scale)

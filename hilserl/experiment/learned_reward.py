@@ -92,8 +92,9 @@ def relabel(corr: dict, clf: SuccessClassifier, tau: float, oracle: bool = False
     return out
 
 
-def online_extra(run_dirs, obs_dim: int) -> Labelled:
-    """The states finished runs' classifiers got wrong online, with their true labels."""
+def online_extra(run_dirs, obs_dim: int, kind: str = "all") -> Labelled:
+    """The states finished runs' classifiers got wrong online, with their true labels (``kind``
+    "false_positives": only the failure states they called successes)."""
     parts = []
     for k, d in enumerate(run_dirs):
         path = Path(d) / ONLINE_FILE
@@ -105,8 +106,10 @@ def online_extra(run_dirs, obs_dim: int) -> Labelled:
             obs, label = ck["obs"].numpy().astype(np.float32), ck["label"].bool().numpy()
         except (KeyError, AttributeError, TypeError):
             raise RunFileError(f"{path} is not a hilserl classifier audit file") from None
+        if kind == "false_positives":
+            obs, label = obs[~label], label[~label]
         if len(label) == 0:
-            continue  # that classifier made no mistakes online
+            continue  # that classifier made no mistakes (of that kind) online
         if obs.ndim != 2 or obs.shape[1] != obs_dim or len(label) != len(obs):
             raise RunFileError(f"{path}: states of shape {obs.shape}, the task's are {obs_dim}-d")
         n = len(label)
