@@ -22,7 +22,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from hilserl.io import RunFileError, safe_torch_load
-from hilserl.nets import _scale, init_linear_
+from hilserl.nets import _scale, init_linear_, mlp_trunk
 
 CLASSIFIER_FORMAT = "hilserl-classifier-v1"
 SOURCES = ("corrections", "random", "prior", "online")  # where a labelled state came from
@@ -35,16 +35,10 @@ class SuccessClassifier(nn.Module):
         super().__init__()
         gen = gen if gen is not None else torch.Generator().manual_seed(0)
         self.register_buffer("obs_scale", _scale(obs_scale, obs_dim))
-        layers: list[nn.Module] = []
-        width = obs_dim
-        for h in hidden:
-            lin = nn.Linear(width, h)
-            init_linear_(lin, gen)
-            layers += [lin, nn.ReLU()]
-            width = h
+        trunk, width = mlp_trunk(obs_dim, hidden, "relu", gen)
         head = nn.Linear(width, 1)
         init_linear_(head, gen)
-        self.net = nn.Sequential(*layers, head)
+        self.net = nn.Sequential(*trunk, head)
         self.obs_dim, self.hidden = obs_dim, tuple(int(h) for h in hidden)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:

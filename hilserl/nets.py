@@ -48,6 +48,17 @@ def init_linear_(layer: nn.Linear, gen: torch.Generator, scale: float = 1.0) -> 
     _uniform_(layer.bias, bound, gen)
 
 
+def mlp_trunk(width: int, hidden, act: str, gen: torch.Generator) -> tuple[nn.Sequential, int]:
+    """Linear + activation per hidden size, initialised from ``gen``; and the output width."""
+    layers: list[nn.Module] = []
+    for h in hidden:
+        lin = nn.Linear(width, h)
+        init_linear_(lin, gen)
+        layers += [lin, activation(act)]
+        width = h
+    return nn.Sequential(*layers), width
+
+
 class Actor(nn.Module):
     """tanh-squashed Gaussian policy: ``forward(obs) -> (action, log_prob, deterministic_action)``.
 
@@ -68,14 +79,7 @@ class Actor(nn.Module):
         super().__init__()
         gen = gen if gen is not None else torch.Generator().manual_seed(0)
         self.register_buffer("obs_scale", _scale(obs_scale, obs_dim))
-        layers: list[nn.Module] = []
-        width = obs_dim
-        for h in hidden:
-            lin = nn.Linear(width, h)
-            init_linear_(lin, gen)
-            layers += [lin, activation(act)]
-            width = h
-        self.trunk = nn.Sequential(*layers)
+        self.trunk, width = mlp_trunk(obs_dim, hidden, act, gen)
         self.mean = nn.Linear(width, act_dim)
         self.log_std = nn.Linear(width, act_dim)
         init_linear_(self.mean, gen)
