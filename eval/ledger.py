@@ -214,7 +214,7 @@ def _reward_line(r: dict) -> str:
             "--reward classifier); evaluation on the sparse env"
         )
     if r["reward"] != "classifier":
-        return f"the env's {r['reward']} reward"
+        return "the env's reward" if r["reward"] == "env" else f"the env's {r['reward']} reward"
     tau = r["classifier"]["tau"]
     return (f"a success classifier's (tau {tau}); evaluation on the true success, the sparse "
             "env")  # fmt: skip
