@@ -65,9 +65,16 @@ def test_headless_says_so_in_one_line(tmp_path):
 def display():
     if not (shutil.which("Xvfb") and shutil.which("xdotool")):
         pytest.skip("needs Xvfb and xdotool (apt-get install xvfb xdotool)")
-    num = 90 + os.getpid() % 100
-    xvfb = subprocess.Popen(["Xvfb", f":{num}", "-screen", "0", "800x700x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    r, w = os.pipe()  # Xvfb picks a free display number and writes it here
+    xvfb = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(w), "-screen", "0", "800x700x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, pass_fds=(w,),
+    )  # fmt: skip
+    os.close(w)
+    with os.fdopen(r) as f:
+        num = f.readline().strip()
+    if not num:
+        pytest.skip("Xvfb did not start")
     env = os.environ | {"DISPLAY": f":{num}"}
     env.pop("MUJOCO_GL", None)  # the window is GLFW's; hilserl leaves MUJOCO_GL alone on a display
     for _ in range(50):
