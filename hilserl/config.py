@@ -163,7 +163,8 @@ class RunConfig:
     interventions: bool = opt(
         False,
         "live expert interventions during HIL-SERL online training: its steps go into both "
-        "buffers and count as online samples",
+        "buffers and count as online samples (`--interventions human`: you take over, in a "
+        "live window)",
     )
     intervene_patience: int = opt(
         5,
