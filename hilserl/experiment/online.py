@@ -312,8 +312,7 @@ def train_arm(
     res.wall += time.perf_counter() - t0
     res.audit = audit.state() if audit is not None else None
     if use_iv:
-        record = {"is_intervention": _log_tensors(iv_log, act_dim)["is_intervention"],
-                  "action": _log_tensors(iv_log, act_dim)["action"]}  # fmt: skip
+        record = _log_tensors(iv_log, act_dim)  # per step: is_intervention, action
         if hasattr(intervener, "log"):
             record["human"] = intervener.log.state()
         atomic_torch_save(Path(cfg.out) / INTERVENTIONS_FILE, record)
