@@ -24,7 +24,7 @@ from hilserl.tasks.pusher_reach import OBS_SCALE, SPEC
 
 
 def clone(corr: dict, seed: int, steps: int, scale) -> Actor:
-    gen = torch_gen(seed, "bc")
+    gen = torch_gen(seed, "bc", "cpu")
     actor = Actor(corr["obs"].shape[1], corr["action"].shape[1], gen=gen, obs_scale=scale)
     opt = torch.optim.Adam(actor.parameters(), lr=3e-4)
     obs, act = corr["obs"], corr["action"]

@@ -71,13 +71,13 @@ def ours_train_steps_per_s(steps: int, threads: int) -> float:
         quiet=True,
     ).resolved(SPEC)
     actor, critic = make_nets(cfg, DIMS, "bench")
-    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench"))
+    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench", "cpu"))
     replay = make_replay(cfg, DIMS, "bench", None, cfg.scratch_steps)
     ev = Evaluator(SPEC, [seed_sets(cfg)["validation"].start])
     stamps = {}
 
     class Clock(Hooks):
-        def on_eval(self, arm, step, r):
+        def on_eval(self, arm, step, r, **_):
             stamps[step] = time.perf_counter()
 
     with tempfile.TemporaryDirectory() as d:
@@ -127,9 +127,9 @@ def awac_updates_per_s(steps: int, threads: int) -> float:
     corr = collect_corrections(SPEC, seed_sets(cfg)["corrections"])
     actor, critic = make_nets(cfg, DIMS, "bench")
     replay = make_replay(cfg, DIMS, "bench", corr, 0)
-    train_prior(replay, actor, critic, AWACConfig(steps=50), torch_gen(0, "a"))  # warm-up
+    train_prior(replay, actor, critic, AWACConfig(steps=50), torch_gen(0, "a", "cpu"))  # warm-up
     t = time.perf_counter()
-    train_prior(replay, actor, critic, AWACConfig(steps=steps), torch_gen(0, "a"))
+    train_prior(replay, actor, critic, AWACConfig(steps=steps), torch_gen(0, "a", "cpu"))
     return steps / (time.perf_counter() - t)
 
 

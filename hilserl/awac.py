@@ -26,6 +26,7 @@ from torch.nn import functional as F
 from hilserl.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
 from hilserl.optim import flat_adam
 from hilserl.replay import Batch, Replay
+from hilserl.system import autocast
 
 
 @dataclass
@@ -40,6 +41,7 @@ class AWACConfig:
     max_weight: float = 20.0  # clip exp(A/beta): one lucky Q estimate must not dominate a batch
     loss: str = "mse"  # "mse": weighted MSE on the deterministic action; "loglik": Nair et al.
     alpha: float = 0.0  # entropy term in the critics' TD target (online SAC's alpha: consistent)
+    precision: str = "fp32"  # "bf16": the forward passes' matmuls in bfloat16 (autocast)
 
 
 def td_target(
@@ -130,12 +132,14 @@ def train_prior(
     c_opt = flat_adam(critic, cfg.critic_lr)
     for step in range(1, cfg.steps + 1):
         batch = replay.sample_corrections(cfg.batch_size)
-        target = td_target(actor, critic_target, batch, cfg.gamma, gen, cfg.alpha)
-        c_loss, _ = critic_loss(critic, batch, target)
+        with autocast(cfg.precision, replay.data.device):
+            target = td_target(actor, critic_target, batch, cfg.gamma, gen, cfg.alpha)
+            c_loss, _ = critic_loss(critic, batch, target)
         c_opt.zero_grad()
         c_loss.backward()
         c_opt.step()
-        a_loss, w = awac_actor_loss(actor, critic, batch, cfg.beta, cfg.max_weight, cfg.loss)
+        with autocast(cfg.precision, replay.data.device):
+            a_loss, w = awac_actor_loss(actor, critic, batch, cfg.beta, cfg.max_weight, cfg.loss)
         a_opt.zero_grad()
         a_loss.backward()
         a_opt.step()

@@ -44,7 +44,7 @@ class SuccessClassifier(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         return self.net(obs / self.obs_scale).squeeze(-1)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def prob(self, obs: np.ndarray) -> np.ndarray | float:
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32))
         p = torch.sigmoid(self(x)).numpy().astype(np.float64)
@@ -116,7 +116,7 @@ def _ratio(a: int, b: int) -> float | None:
 def split(data: Labelled, fraction: float, gen: torch.Generator) -> tuple[Labelled, Labelled]:
     """(train, held-out) with ``fraction`` of the episodes held out (by episode id)."""
     episodes = np.unique(data.episode)
-    order = torch.randperm(len(episodes), generator=gen).numpy()
+    order = torch.randperm(len(episodes), generator=gen, device=gen.device).cpu().numpy()
     held = set(episodes[order[: int(round(fraction * len(episodes)))]].tolist())
     mask = np.isin(data.episode, list(held))
     return data.take(~mask), data.take(mask)
@@ -139,8 +139,10 @@ def train_classifier(
     half = cfg.batch_size // 2
     target = torch.cat([torch.ones(half), torch.zeros(cfg.batch_size - half)])
     for _ in range(cfg.steps):
-        ip = pos[torch.randint(len(pos), (half,), generator=gen)]
-        ineg = neg[torch.randint(len(neg), (cfg.batch_size - half,), generator=gen)]
+        ip = pos[torch.randint(len(pos), (half,), generator=gen, device=gen.device)]
+        ineg = neg[
+            torch.randint(len(neg), (cfg.batch_size - half,), generator=gen, device=gen.device)
+        ]
         loss = F.binary_cross_entropy_with_logits(clf(x[torch.cat([ip, ineg])]), target)
         opt.zero_grad(set_to_none=True)
         loss.backward()

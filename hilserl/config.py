@@ -16,6 +16,7 @@ from hilserl.seeding import (  # noqa: F401  (seed_sets re-exported for callers)
     check_seed_sets,
     seed_sets,
 )
+from hilserl.system import PRECISIONS
 
 DEFAULT_TASK = "hilserl/PusherReach-v0"
 PRESETS = ("recommended", "reference")
@@ -241,6 +242,12 @@ class RunConfig:
     )
     # ---- machinery ---------------------------------------------------------------------------
     device: str = opt("cpu", "torch device: cpu or cuda")
+    precision: str = opt(
+        "fp32",
+        "learners' matmul precision: fp32, bf16 (bfloat16 matmuls under autocast; float32 "
+        "weights, optimiser, losses) or auto (bf16 where the hardware has it natively: AMX or "
+        "AVX-512 BF16, a bf16 GPU; else fp32)",
+    )
     torch_threads: int = opt(
         1, "torch intra-op threads (1 per worker; results depend on it)", domain=(1, 256)
     )
@@ -314,6 +321,8 @@ class RunConfig:
                 f"--activation must be one of {', '.join(ACTIVATIONS)}, got {self.activation!r}"
             )
         check_device(self.device)
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"--precision must be fp32, bf16 or auto, got {self.precision!r}")
         budgets = {"hil": self.hil_steps, "scratch": self.scratch_steps}
         if self.eval_interval > min(budgets[a] for a in self.arm_list() if a in budgets):
             raise ValueError("--eval-interval is larger than an arm's online budget")

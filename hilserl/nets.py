@@ -19,9 +19,11 @@ _ACTIVATIONS = {"relu": nn.ReLU, "tanh": nn.Tanh, "elu": nn.ELU, "gelu": nn.GELU
 
 
 def activation(name: str) -> nn.Module:
+    """The named activation; ReLU in place (its input, a fresh layer output, is never needed
+    again: the values are the same and one allocation per layer is saved)."""
     if name not in _ACTIVATIONS:
         raise ValueError(f"unknown activation {name!r}; choose from {sorted(_ACTIVATIONS)}")
-    return _ACTIVATIONS[name]()
+    return nn.ReLU(inplace=True) if name == "relu" else _ACTIVATIONS[name]()
 
 
 def _uniform_(t: torch.Tensor, bound: float, gen: torch.Generator) -> None:
@@ -91,7 +93,9 @@ class Actor(nn.Module):
 
     def dist_params(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h = self.trunk(obs / self.obs_scale)
-        return self.mean(h), self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX)
+        # .float(): under bf16 autocast the heads' outputs come back to float32 for the
+        # log-prob and the losses (a no-op, no copy, in float32)
+        return self.mean(h).float(), self.log_std(h).float().clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def forward(
         self, obs: torch.Tensor, gen: torch.Generator | None = None
@@ -100,6 +104,13 @@ class Actor(nn.Module):
         eps = torch.randn(mean.shape, generator=gen, dtype=mean.dtype, device=mean.device)
         pre = mean + log_std.exp() * eps
         return torch.tanh(pre), squashed_log_prob(pre, eps, log_std), torch.tanh(mean)
+
+    def sample(self, obs: torch.Tensor, gen: torch.Generator | None = None) -> torch.Tensor:
+        """The action ``forward`` would draw from the same generator state, without its
+        log-probability: acting needs only the action."""
+        mean, log_std = self.dist_params(obs)
+        eps = torch.randn(mean.shape, generator=gen, dtype=mean.dtype, device=mean.device)
+        return torch.tanh(mean + log_std.exp() * eps)
 
     @torch.no_grad()
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
@@ -168,10 +179,13 @@ class EnsembleCritic(nn.Module):
 
     def forward(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
         x = torch.cat([obs / self.obs_scale, act], -1)
-        return self.net(x.unsqueeze(0).expand(self.n, *x.shape)).squeeze(-1)
+        return self.net(x.unsqueeze(0).expand(self.n, *x.shape)).squeeze(-1).float()
 
 
-def polyak_(target: nn.Module, source: nn.Module, tau: float) -> None:
-    """target <- (1 - tau) target + tau source, for all parameters in one foreach kernel."""
+def polyak_(target: nn.Module | list, source: nn.Module | list, tau: float) -> None:
+    """target <- (1 - tau) target + tau source, for all parameters in one foreach kernel (modules,
+    or their parameter lists, which a hot loop keeps instead of walking the modules each call)."""
+    tgt = target if isinstance(target, list) else list(target.parameters())
+    src = source if isinstance(source, list) else list(source.parameters())
     with torch.no_grad():
-        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+        torch._foreach_lerp_(tgt, src, tau)

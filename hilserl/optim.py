@@ -43,6 +43,7 @@ class FlatAdam:
         self.lr, self.betas, self.eps = lr, betas, eps
         self.m = torch.zeros_like(self.flat)
         self.v = torch.zeros_like(self.flat)
+        self._denom = torch.empty_like(self.flat)  # the step's scratch: no allocation per step
         self.t = 0
 
     def zero_grad(self) -> None:
@@ -69,7 +70,7 @@ class FlatAdam:
         b1, b2 = self.betas
         self.m.lerp_(self.grad, 1 - b1)
         self.v.mul_(b2).addcmul_(self.grad, self.grad, value=1 - b2)
-        denom = (self.v.sqrt() / math.sqrt(1 - b2**self.t)).add_(self.eps)
+        denom = torch.sqrt(self.v, out=self._denom).div_(math.sqrt(1 - b2**self.t)).add_(self.eps)
         self.flat.addcdiv_(self.m, denom, value=-self.lr / (1 - b1**self.t))
 
     def state_dict(self) -> dict:

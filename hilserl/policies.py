@@ -35,10 +35,10 @@ class TorchPolicy:
         self.actor, self.gen = actor, gen
         self.device = next(actor.parameters()).device
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
-        a = self.actor.deterministic(x) if deterministic else self.actor(x, self.gen)[0]
+        a = self.actor.deterministic(x) if deterministic else self.actor.sample(x, self.gen)
         return a.cpu().numpy()
 
 

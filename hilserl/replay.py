@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+import numpy as np
 import torch
 
 
@@ -44,6 +45,7 @@ class Replay:
         self.n_online = 0  # online transitions stored (<= online_capacity)
         self.online_added = 0  # online transitions ever added (ring position)
         self.gen = torch.Generator(device=device).manual_seed(seed)
+        self._out: torch.Tensor | None = None  # sample_utd's batches, reused from call to call
 
     def __len__(self) -> int:
         return self.n_corr + self.n_online
@@ -71,8 +73,15 @@ class Replay:
         """Append one online transition to the ring, evicting the oldest online one when full."""
         if self.online_capacity == 0:
             raise ValueError("this replay has no online region")
-        row = self._rows(obs, action, reward, next_obs, terminated, truncated)
-        self.data[self.corr_capacity + self.online_added % self.online_capacity] = row[0]
+        if isinstance(obs, np.ndarray):  # the online loop's case: one host row, one copy
+            parts = [np.ravel(obs), np.ravel(action), [reward], np.ravel(next_obs),
+                     [terminated], [truncated]]  # fmt: skip
+            row = torch.from_numpy(np.concatenate(parts).astype(np.float32))
+            if row.shape[0] != self.width:
+                raise ValueError(f"transition width {row.shape[0]} != {self.width}")
+        else:
+            row = self._rows(obs, action, reward, next_obs, terminated, truncated)[0]
+        self.data[self.corr_capacity + self.online_added % self.online_capacity] = row
         self.online_added += 1
         self.n_online = min(self.online_added, self.online_capacity)
 
@@ -100,6 +109,24 @@ class Replay:
 
     def sample(self, batch_size: int, corr_fraction: float | None = None) -> Batch:
         return self.split(self.data[self.sample_indices(batch_size, corr_fraction)])
+
+    def sample_utd(
+        self, k: int, batch_size: int, corr_fraction: float | None = None, corrections: bool = False
+    ) -> tuple[list[Batch], Batch | None]:
+        """The ``k`` batches of one UTD-``k`` env step (and, with ``corrections``, the BC term's
+        corrections batch), drawn in the order ``k`` calls of ``sample`` then one of
+        ``sample_corrections`` would draw them, gathered in one ``index_select`` into a buffer
+        kept between calls. The batches are views into it: valid until the next call."""
+        idx = [self.sample_indices(batch_size, corr_fraction) for _ in range(k)]
+        if corrections:
+            idx.append(torch.randint(self.n_corr, (batch_size,), generator=self.gen,
+                                     device=self.data.device))  # fmt: skip
+        idx = torch.cat(idx)
+        if self._out is None or self._out.shape[0] != idx.shape[0]:
+            self._out = torch.empty(idx.shape[0], self.width, device=self.data.device)
+        rows = torch.index_select(self.data, 0, idx, out=self._out)
+        batches = [self.split(r) for r in rows.split(batch_size)]
+        return batches[:k], batches[k] if corrections else None
 
     def corrections(self) -> Batch:
         return self.split(self.data[: self.n_corr])

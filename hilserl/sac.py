@@ -23,6 +23,7 @@ from hilserl.awac import awac_actor_loss, critic_loss, td_target
 from hilserl.nets import Actor, EnsembleCritic, polyak_
 from hilserl.optim import flat_adam
 from hilserl.replay import Batch
+from hilserl.system import autocast
 
 ACTOR_OBJECTIVES = ("sac", "awac", "sac_bc")
 
@@ -45,6 +46,7 @@ class SACConfig:
     awac_loss: str = "mse"  # the online awac objective's form, as the prior's
     bc_weight: float = 1.0  # initial weight of the BC term (sac_bc)
     bc_decay_steps: int = 5_000
+    precision: str = "fp32"  # "bf16": the forward passes' matmuls in bfloat16 (autocast)
 
 
 def sac_actor_loss(
@@ -87,7 +89,9 @@ class SAC:
         device = next(actor.parameters()).device
         self.actor_opt = flat_adam(actor, cfg.actor_lr)
         self.critic_opt = flat_adam(critic, cfg.critic_lr)
-        self.log_alpha = torch.tensor(float(torch.tensor(cfg.alpha).log()), device=device)
+        # log in float32 on the host, then on the learner's device
+        log_a = float(torch.tensor(cfg.alpha, device="cpu").log())
+        self.log_alpha = torch.tensor(log_a, device=device)
         self.log_alpha.requires_grad_(cfg.auto_alpha)
         self.alpha_opt = (
             torch.optim.Adam([self.log_alpha], lr=cfg.actor_lr) if cfg.auto_alpha else None
@@ -97,6 +101,13 @@ class SAC:
             cfg.target_entropy if cfg.target_entropy is not None else -float(act_dim)
         )
         self.actor_updates = 0
+        # walked once: module.parameters() recurses through the modules on every call
+        self._critic_params = list(critic.parameters())
+        self._target_params = list(critic_target.parameters())
+
+    def _critic_requires_grad(self, flag: bool) -> None:
+        for p in self._critic_params:
+            p.requires_grad_(flag)
 
     @property
     def alpha(self) -> torch.Tensor:
@@ -106,23 +117,12 @@ class SAC:
         c = self.cfg
         return c.bc_weight * max(0.0, 1.0 - self.actor_updates / max(1, c.bc_decay_steps))
 
-    def update(
-        self, batch: Batch, update_actor: bool = True, corr_batch: Batch | None = None
-    ) -> dict[str, torch.Tensor]:
-        """One gradient step. Returns detached tensors (no host sync on the hot path)."""
+    def _actor_loss(
+        self, batch: Batch, corr_batch: Batch | None, alpha: torch.Tensor, info: dict
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """The actor objective's loss and the batch's log-probs (for entropy and auto-alpha)."""
         c = self.cfg
-        alpha = self.alpha
-        target = td_target(
-            self.actor, self.critic_target, batch, c.gamma, self.gen, alpha, c.target_subset
-        )
-        q_loss, q_mean = critic_loss(self.critic, batch, target)
-        self.critic_opt.zero_grad()
-        q_loss.backward()
-        self.critic_opt.step()
-        info = {"losses/critic": q_loss.detach(), "charts/q_mean": q_mean}
-
-        if update_actor:
-            self.critic.requires_grad_(False)  # the actor's loss must not pay for critic grads
+        with autocast(c.precision, alpha.device):
             if c.actor_objective == "awac":
                 a_loss, w = awac_actor_loss(
                     self.actor, self.critic, batch, c.awac_beta, c.awac_max_weight, c.awac_loss
@@ -130,17 +130,38 @@ class SAC:
                 with torch.no_grad():
                     _, logp, _ = self.actor(batch.obs, self.gen)
                 info["awac/weight_mean"] = w.mean()
-            else:
-                a_loss, logp = sac_actor_loss(
-                    self.actor, self.critic, batch.obs, alpha, self.gen, c.actor_q
-                )
-                lam = 0.0
-                if c.actor_objective == "sac_bc" and corr_batch is not None:
-                    lam = self._bc_weight()
-                    if lam > 0:
-                        a_loss = a_loss + lam * bc_loss(self.actor, corr_batch)
-                info["charts/bc_weight"] = torch.tensor(lam)
-            self.critic.requires_grad_(True)
+                return a_loss, logp
+            a_loss, logp = sac_actor_loss(
+                self.actor, self.critic, batch.obs, alpha, self.gen, c.actor_q
+            )
+            lam = 0.0
+            if c.actor_objective == "sac_bc" and corr_batch is not None:
+                lam = self._bc_weight()
+                if lam > 0:
+                    a_loss = a_loss + lam * bc_loss(self.actor, corr_batch)
+            info["charts/bc_weight"] = torch.tensor(lam, device=alpha.device)
+        return a_loss, logp
+
+    def update(
+        self, batch: Batch, update_actor: bool = True, corr_batch: Batch | None = None
+    ) -> dict[str, torch.Tensor]:
+        """One gradient step. Returns detached tensors (no host sync on the hot path)."""
+        c = self.cfg
+        alpha = self.alpha
+        with autocast(c.precision, alpha.device):
+            target = td_target(
+                self.actor, self.critic_target, batch, c.gamma, self.gen, alpha, c.target_subset
+            )
+            q_loss, q_mean = critic_loss(self.critic, batch, target)
+        self.critic_opt.zero_grad()
+        q_loss.backward()
+        self.critic_opt.step()
+        info = {"losses/critic": q_loss.detach(), "charts/q_mean": q_mean}
+
+        if update_actor:
+            self._critic_requires_grad(False)  # the actor's loss must not pay for critic grads
+            a_loss, logp = self._actor_loss(batch, corr_batch, alpha, info)
+            self._critic_requires_grad(True)
             self.actor_opt.zero_grad()
             a_loss.backward()
             self.actor_opt.step()
@@ -154,7 +175,7 @@ class SAC:
                 self.alpha_opt.step()
             info["charts/alpha"] = alpha
 
-        polyak_(self.critic_target, self.critic, c.tau)
+        polyak_(self._target_params, self._critic_params, c.tau)
         return info
 
     def state_dict(self) -> dict:

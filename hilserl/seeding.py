@@ -26,7 +26,9 @@ def stream_seed(seed: int, stream: str) -> int:
     return int(np.random.SeedSequence(words).generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
-def torch_gen(seed: int, stream: str, device: str = "cpu") -> torch.Generator:
+def torch_gen(seed: int, stream: str, device: str | torch.device) -> torch.Generator:
+    """A generator for one stream, on the device of the tensors it will fill: a draw on a CUDA
+    tensor needs a CUDA generator, so the device is always stated (no default to forget)."""
     return torch.Generator(device=device).manual_seed(stream_seed(seed, stream))
 
 

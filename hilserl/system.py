@@ -91,3 +91,39 @@ def stop_pool(pool, grace_s: float = 30.0) -> None:
             proc.kill()
             proc.join(5)
     pool.shutdown(wait=True, cancel_futures=True)
+
+
+PRECISIONS = ("fp32", "bf16", "auto")
+
+
+def bf16_native(device: str = "cpu") -> bool:
+    """Whether bfloat16 matmuls run natively: AMX tiles or AVX-512 BF16 on a CPU (without them
+    oneDNN emulates bf16, measured ~5x slower than float32 on an AVX-512 CPU), bf16 on a GPU."""
+    import torch
+
+    if str(device).startswith("cuda"):
+        return bool(torch.cuda.is_available() and torch.cuda.is_bf16_supported())
+    cpu = getattr(torch._C, "_cpu", None)
+    checks = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
+    return any(bool(getattr(cpu, c, lambda: False)()) for c in checks)
+
+
+def resolve_precision(precision: str, device: str = "cpu") -> str:
+    """``auto`` -> ``bf16`` where it is native, else ``fp32``; the others as given."""
+    if precision == "auto":
+        return "bf16" if bf16_native(device) else "fp32"
+    return precision
+
+
+def autocast(precision: str, device: str | object = "cpu"):
+    """The learners' forward passes: bfloat16 matmuls under ``torch.autocast`` for ``bf16``
+    (weights, gradients and Adam stay float32; losses are taken in float32), nothing for
+    ``fp32``. A fresh context per use (they are cheap; ``nullcontext`` costs nothing)."""
+    import contextlib
+
+    import torch
+
+    if precision != "bf16":
+        return contextlib.nullcontext()
+    kind = device.type if isinstance(device, torch.device) else str(device).split(":")[0]
+    return torch.autocast(kind, dtype=torch.bfloat16)

@@ -123,6 +123,7 @@ def test_finished_run_is_not_overwritten(smoke_run, hilserl_cmd):
         (["run", "--env-id", "NoSuchEnv-v9"], "NoSuchEnv"),
         (["run", "--eval-seed-start", "1000000"], "overlap"),
         (["run", "--seed", "abc"], "invalid int"),
+        (["run", "--precision", "fp16"], "--precision"),
         (["baseline", "--policy", "teleop"], "--policy"),
         (["render", "--policy", "hil", "--run", "/no/such/run", "--out", "x.mp4"], "not found"),
         (["render", "--policy", "dance", "--out", "x.mp4"], "unknown policy"),

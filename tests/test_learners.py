@@ -285,3 +285,88 @@ def test_every_random_draw_is_made_on_its_generators_device(monkeypatch):
     rp.sample_corrections(8)
     awac_mod.td_target(actor, critic, b, 0.99, gen(), 0.01, subset=2)
     assert {"randperm", "randint", "randn"} <= set(seen)
+
+
+def utd_replay():
+    rp = Replay(10, 2, corr_capacity=40, online_capacity=60, seed=7)
+    g = gen(8)
+    x = torch.randn(40, 10, generator=g)
+    rp.add_corrections(x, torch.rand(40, 2, generator=g), torch.randn(40, generator=g), -x,
+                       torch.zeros(40), torch.zeros(40))  # fmt: skip
+    fill(rp, 60, 100)
+    return rp
+
+
+@pytest.mark.parametrize("frac, corrections", [(0.5, True), (None, False)])
+def test_sample_utd_draws_what_k_samples_and_a_corrections_batch_would(frac, corrections):
+    a, b = utd_replay(), utd_replay()
+    for _ in range(2):  # the buffer is reused from call to call
+        want = [a.sample(16, frac) for _ in range(3)]
+        want_c = a.sample_corrections(16) if corrections else None
+        got, got_c = b.sample_utd(3, 16, frac, corrections)
+        assert len(got) == 3
+        for w, g in zip(want, got, strict=True):
+            assert all(torch.equal(x, y) for x, y in zip(w, g, strict=True))
+        if corrections:
+            assert all(torch.equal(x, y) for x, y in zip(want_c, got_c, strict=True))
+        else:
+            assert got_c is None
+    assert torch.equal(a.gen.get_state(), b.gen.get_state())
+
+
+def test_replay_add_from_numpy_stores_the_row_tensors_would():
+    a, b = Replay(3, 2, 0, 4), Replay(3, 2, 0, 4)
+    o, n = np.array([0.1, -2.0, 3.3], np.float32), np.array([1.0, 2.0, 3.0], np.float32)
+    act = np.array([0.5, -0.25], np.float32)
+    a.add(o, act, -0.123456789, n, True, False)
+    b.add(torch.as_tensor(o), torch.as_tensor(act), -0.123456789, torch.as_tensor(n), 1.0, 0.0)
+    assert torch.equal(a.data, b.data) and a.data[0, 5] == torch.tensor(-0.123456789)
+    with pytest.raises(ValueError, match="width"):
+        a.add(o[:2], act, 0.0, n, False, False)
+
+
+def test_actor_sample_is_the_action_forward_draws():
+    actor = Actor(10, 2, (32,), log_std_init=-1.0, gen=gen())
+    obs = torch.randn(5, 10, generator=gen(1))
+    a, _, _ = actor(obs, gen(9))
+    assert torch.equal(actor.sample(obs, gen(9)), a)
+
+
+def sac_pair(precision):
+    actor = Actor(10, 2, (32, 32), gen=gen())
+    critic = EnsembleCritic(10, 2, hidden=(32, 32), gen=gen(1))
+    cfg = SACConfig(precision=precision, actor_objective="sac_bc")
+    return SAC(actor, critic, copy.deepcopy(critic), cfg, gen(2))
+
+
+def test_bf16_updates_are_reproducible_float32_kept_and_learn_like_fp32():
+    def run(precision):
+        sac = sac_pair(precision)
+        b = batch(n=64, terminated=1.0)
+        first = sac.update(b, corr_batch=b)["losses/critic"].item()
+        for _ in range(100):
+            info = sac.update(b, corr_batch=b)
+        return sac, first, info["losses/critic"].item()
+
+    s1, first, last = run("bf16")
+    s2, _, _ = run("bf16")
+    f32, _, last32 = run("fp32")
+    for p, q in zip(s1.actor.parameters(), s2.actor.parameters(), strict=True):
+        assert torch.equal(p, q)  # bit-reproducible within the mode
+    assert all(p.dtype == torch.float32 for p in s1.critic.parameters())  # master weights
+    assert any(
+        not torch.equal(p, q)
+        for p, q in zip(s1.critic.parameters(), f32.critic.parameters(), strict=True)
+    )  # the matmuls really ran in bf16
+    # the same regression, learnt as far in bf16 as in float32
+    assert last < 0.8 * first and last == pytest.approx(last32, rel=0.05)
+
+
+def test_precision_auto_follows_the_hardware(monkeypatch):
+    from hilserl import system
+
+    monkeypatch.setattr(system, "bf16_native", lambda device="cpu": False)
+    assert system.resolve_precision("auto") == "fp32"
+    monkeypatch.setattr(system, "bf16_native", lambda device="cpu": True)
+    assert system.resolve_precision("auto") == "bf16"
+    assert system.resolve_precision("fp32") == "fp32" and system.resolve_precision("bf16") == "bf16"

@@ -66,7 +66,7 @@ def test_interventions_go_to_both_buffers_and_count_as_online_samples(tmp_path):
     corr = collect_corrections(spec, seed_sets(cfg)["corrections"])
     n_corr = corr["obs"].shape[0]
     actor, critic = make_nets(cfg, dims, "t")
-    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "t"))
+    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "t", "cpu"))
     replay = make_replay(cfg, dims, "hil", corr, cfg.hil_steps, extra_corr=cfg.hil_steps)
     ev = Evaluator(spec, seed_sets(cfg)["validation"])
     res = train_arm(

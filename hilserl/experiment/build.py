@@ -15,6 +15,7 @@ from hilserl.nets import Actor, EnsembleCritic
 from hilserl.replay import Replay
 from hilserl.sac import SACConfig
 from hilserl.seeding import stream_seed, torch_gen
+from hilserl.system import resolve_precision
 from hilserl.tasks import TaskSpec
 
 COLUMNS = ("obs", "action", "reward", "next_obs", "terminated", "truncated")
@@ -52,7 +53,7 @@ class Dims:
 
 
 def make_nets(cfg: RunConfig, dims: Dims, stream: str) -> tuple[Actor, EnsembleCritic]:
-    gen = torch_gen(cfg.seed, stream)
+    gen = torch_gen(cfg.seed, stream, "cpu")  # built on the CPU, then moved to cfg.device
     hidden = tuple(cfg.hidden)
     o, a, s = dims.obs_dim, dims.act_dim, dims.obs_scale
     actor = Actor(o, a, hidden, cfg.activation, cfg.log_std_init, gen, s)
@@ -76,13 +77,14 @@ def _derive(cls, cfg: RunConfig, **fixed):
 
 
 def sac_config(cfg: RunConfig) -> SACConfig:
-    return _derive(SACConfig, cfg)
+    return _derive(SACConfig, cfg, precision=resolve_precision(cfg.precision, cfg.device))
 
 
 def awac_config(cfg: RunConfig) -> AWACConfig:
     # entropy-consistent: the prior's critics learn the soft value online SAC continues from
     alpha = cfg.alpha if cfg.prior_entropy else 0.0
-    return _derive(AWACConfig, cfg, steps=cfg.prior_steps, alpha=alpha)
+    precision = resolve_precision(cfg.precision, cfg.device)
+    return _derive(AWACConfig, cfg, steps=cfg.prior_steps, alpha=alpha, precision=precision)
 
 
 def make_replay(
@@ -134,7 +136,7 @@ def build_prior(cfg: RunConfig, dims: Dims, corr: dict, on_step=None):
         actor,
         critic,
         awac_config(cfg),
-        torch_gen(cfg.seed, "prior/sample"),
+        torch_gen(cfg.seed, "prior/sample", cfg.device),
         log,
     )
     return actor, critic, critic_target, hist

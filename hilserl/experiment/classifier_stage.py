@@ -59,7 +59,7 @@ class ClassifierStage:
         from hilserl.classifier import quality, split, train_classifier
         from hilserl.seeding import torch_gen
 
-        gen = torch_gen(self.cfg.seed, stream)
+        gen = torch_gen(self.cfg.seed, stream, "cpu")  # the classifier trains on the CPU
         train, held = split(data, self.ccfg.holdout, gen)
         extra = online_extra(
             self.cfg.classifier_extra, self.dims.obs_dim, self.cfg.classifier_extra_kind

@@ -73,18 +73,31 @@ class DiagMeter:
 
     def __init__(self):
         self.sums: dict = {}
+        self.keys: tuple = ()
+        self.vec: torch.Tensor | None = None  # the sums of ``keys``, one add per step
         self.n = 0
 
+    def _fold(self) -> None:
+        for i, k in enumerate(self.keys):
+            name = DIAG_KEYS[k]
+            self.sums[name] = self.sums[name] + self.vec[i] if name in self.sums else self.vec[i]
+        self.keys, self.vec = (), None
+
     def add(self, info: dict) -> None:
-        for k, name in DIAG_KEYS.items():
-            if k in info:
-                v = info[k].detach().double()  # float64 sums: no rounding drift over an interval
-                self.sums[name] = self.sums[name] + v if name in self.sums else v.clone()
+        keys = tuple(k for k in DIAG_KEYS if k in info)
+        # float64 sums: no rounding drift over an interval
+        v = torch.stack([info[k].detach().reshape(()) for k in keys]).double()
+        if keys != self.keys:
+            self._fold()
+            self.keys, self.vec = keys, v
+        else:
+            self.vec += v
         self.n += 1
 
     def flush(self, diag: dict, step: int) -> dict | None:
         if self.n == 0:
             return None
+        self._fold()
         means = {k: float(v) / self.n for k, v in self.sums.items()}
         diag["steps"].append(step)
         for k, v in means.items():
@@ -292,12 +305,11 @@ def train_arm(
                            iv_steps=res.interventions, last_eval=f"{last:.2f} success")  # fmt: skip
 
         if step > learning_starts:
-            for k in range(cfg.utd):
-                batch = replay.sample(cfg.batch_size, corr_frac)
-                corr_batch = None
-                if cfg.actor_objective == "sac_bc" and replay.n_corr > 0 and k == cfg.utd - 1:
-                    corr_batch = replay.sample_corrections(cfg.batch_size)
-                info_u = sac.update(batch, update_actor=k == cfg.utd - 1, corr_batch=corr_batch)
+            bc = cfg.actor_objective == "sac_bc" and replay.n_corr > 0
+            batches, corr_batch = replay.sample_utd(cfg.utd, cfg.batch_size, corr_frac, bc)
+            for k, batch in enumerate(batches):  # the actor steps on the last one (RLPD)
+                last = k == cfg.utd - 1
+                info_u = sac.update(batch, last, corr_batch if last else None)
             meter.add(info_u)
         if step % cfg.eval_interval == 0 or step == budget:
             if step > learning_starts:

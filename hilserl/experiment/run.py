@@ -48,7 +48,7 @@ from hilserl.io import atomic_torch_save, atomic_write_json, safe_torch_load
 from hilserl.policies import RandomPolicy, TorchPolicy, actor_checkpoint
 from hilserl.sac import SAC
 from hilserl.seeding import seed_sets, stream_seed, torch_gen
-from hilserl.system import tune_malloc, worker_init
+from hilserl.system import bf16_native, resolve_precision, tune_malloc, worker_init
 from hilserl.tasks import TaskSpec
 
 
@@ -93,6 +93,9 @@ def _locked_run(cfg: RunConfig, spec: TaskSpec, dims: Dims, out: Path) -> dict:
     tune_malloc()
     torch.set_num_threads(cfg.torch_threads)
     torch.manual_seed(stream_seed(cfg.seed, "global"))  # nothing should draw from it
+    if cfg.precision == "bf16" and not bf16_native(cfg.device):
+        say("note: --precision bf16 on hardware without native bf16 (no AMX or AVX-512 BF16): "
+            "emulated, slower than fp32; --precision auto picks fp32 here")  # fmt: skip
     hooks = Hooks(cfg, out)
     # the invocation that finishes the run times it (phases overlap with --parallel-arms)
     hooks.t_start = time.perf_counter()
@@ -310,6 +313,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     )
     m["task"] = spec.name
     m["reward"] = cfg.reward or str(spec.kwargs.get("reward_type", "env"))
+    m["precision"] = resolve_precision(cfg.precision, cfg.device)  # what the learners ran in
     if stage is not None:
         from hilserl.experiment.classifier_stage import classifier_metrics
 

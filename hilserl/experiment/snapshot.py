@@ -30,9 +30,18 @@ ARTEFACTS = (
 RESUME_FREE = frozenset({"resume", "force", "quiet", "video", "rerun", "out", "parallel_arms"})
 
 
+# fields added after runs were made, at the value those runs had: left out of the fingerprint
+# there, so a run from before a field existed still resumes and still counts as finished
+LATER_FIELDS = {"precision": "fp32"}
+
+
 def computed(cfg: RunConfig) -> dict:
     """The part of a config that determines the numbers."""
-    return {k: v for k, v in dataclasses.asdict(cfg).items() if k not in RESUME_FREE}
+    return {
+        k: v
+        for k, v in dataclasses.asdict(cfg).items()
+        if k not in RESUME_FREE and LATER_FIELDS.get(k, object()) != v
+    }
 
 
 def fingerprint(cfg: RunConfig) -> str:
@@ -51,6 +60,7 @@ def check_fingerprint(snap: dict, cfg: RunConfig, path: Path) -> None:
 
 def config_diff(old: dict, cfg: RunConfig) -> list[str]:
     new = computed(cfg)
+    old = {k: v for k, v in old.items() if LATER_FIELDS.get(k, object()) != v}
     keys = (set(old) | set(new)) - RESUME_FREE
     return sorted(k for k in keys if old.get(k, "<absent>") != new.get(k, "<absent>"))
 
