@@ -26,7 +26,18 @@ from hilserl.config import RunConfig
 from hilserl.experiment import Dims, make_nets, make_replay, sac_config, torch_gen
 from hilserl.nets import polyak_
 from hilserl.sac import SAC, sac_actor_loss
-from hilserl.system import autocast, tune_malloc
+from hilserl.system import tune_malloc
+
+try:
+    from hilserl.system import autocast
+except ImportError:  # a checkout from before --precision: float32 only
+
+    def autocast(precision):
+        import contextlib
+
+        return contextlib.nullcontext()
+
+
 from hilserl.tasks.pusher_reach import SPEC
 
 PHASES = ("sample", "target", "critic_fwd_bwd", "critic_opt", "actor_fwd_bwd", "actor_opt",
@@ -34,9 +45,10 @@ PHASES = ("sample", "target", "critic_fwd_bwd", "critic_opt", "actor_fwd_bwd", "
 
 
 def build(args) -> tuple[SAC, object, RunConfig]:
-    cfg = RunConfig(
-        seed=0, n_critics=args.n_critics, layer_norm=args.layer_norm, precision=args.precision
-    ).resolved(SPEC)
+    extra = {"precision": args.precision} if args.precision != "fp32" else {}
+    cfg = RunConfig(seed=0, n_critics=args.n_critics, layer_norm=args.layer_norm, **extra).resolved(
+        SPEC
+    )
     dims = Dims.of(SPEC)
     actor, critic = make_nets(cfg, dims, "bench")
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench", "cpu"))
@@ -56,20 +68,21 @@ def phased_update(sac: SAC, replay, cfg) -> dict[str, float]:
     t0 = clock()
     batch = replay.sample(cfg.batch_size)
     t1 = clock()
-    with autocast(c.precision):
+    precision = getattr(c, "precision", "fp32")
+    with autocast(precision):
         target = td_target(sac.actor, sac.critic_target, batch, c.gamma, sac.gen, sac.alpha)
     t2 = clock()
-    with autocast(c.precision):
+    with autocast(precision):
         q_loss, _ = critic_loss(sac.critic, batch, target)
     sac.critic_opt.zero_grad()
     q_loss.backward()
     t3 = clock()
     sac.critic_opt.step()
     t4 = clock()
-    sac._critic_requires_grad(False)
-    with autocast(c.precision):
+    sac.critic.requires_grad_(False)
+    with autocast(precision):
         a_loss, _ = sac_actor_loss(sac.actor, sac.critic, batch.obs, sac.alpha, sac.gen, c.actor_q)
-    sac._critic_requires_grad(True)
+    sac.critic.requires_grad_(True)
     sac.actor_opt.zero_grad()
     a_loss.backward()
     t5 = clock()

@@ -1,8 +1,8 @@
 """Speed benchmark: hilserl's SAC against Stable-Baselines3's, side by side on one machine.
 
     .venv/bin/pip install -e ".[bench]"          # stable-baselines3, optional
-    .venv/bin/python benchmarks/speed.py [--steps 1500] [--reps 3] [--threads 1 2] \
-        [--run runs/seed0]
+    .venv/bin/python benchmarks/speed.py [--steps 1500] [--reps 3] [--threads 1 2] [--utd 1] \
+        [--run runs/seed0] [--no-extras]
 
 Prints env steps/s (raw env and through ``gymnasium.make``), training env steps/s of the
 project's online loop and of SB3's ``SAC.learn`` with the same networks ([256, 256]), batch
@@ -59,7 +59,7 @@ def env_steps_per_s(make, n: int = 5000) -> float:
     return n / (time.perf_counter() - t)
 
 
-def ours_train_steps_per_s(steps: int, threads: int) -> float:
+def ours_train_steps_per_s(steps: int, threads: int, utd: int = 1) -> float:
     """The real online loop (``train_arm``) of the scratch arm, after its warm-up."""
     torch.set_num_threads(threads)
     warm = 300
@@ -69,6 +69,7 @@ def ours_train_steps_per_s(steps: int, threads: int) -> float:
         eval_interval=warm + steps,
         learning_starts=warm,
         quiet=True,
+        utd=utd,
     ).resolved(SPEC)
     actor, critic = make_nets(cfg, DIMS, "bench")
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench", "cpu"))
@@ -96,7 +97,7 @@ def ours_train_steps_per_s(steps: int, threads: int) -> float:
     return steps / (stamps[cfg.scratch_steps] - first["t"])
 
 
-def sb3_train_steps_per_s(steps: int, threads: int) -> float | None:
+def sb3_train_steps_per_s(steps: int, threads: int, utd: int = 1) -> float | None:
     try:
         from stable_baselines3 import SAC as SB3SAC
     except ImportError:
@@ -109,7 +110,7 @@ def sb3_train_steps_per_s(steps: int, threads: int) -> float | None:
         learning_starts=300,
         batch_size=256,
         train_freq=1,
-        gradient_steps=1,
+        gradient_steps=utd,
         policy_kwargs={"net_arch": [256, 256]},
         seed=0,
         device="cpu",
@@ -150,6 +151,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--steps", type=int, default=1500, help="timed training env steps per trial")
     p.add_argument("--reps", type=int, default=3, help="A B alternations per thread count")
+    p.add_argument("--utd", type=int, default=1, help="critic updates per env step (both sides)")
+    p.add_argument("--no-extras", action="store_true", help="training figures only")
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch thread counts")
     p.add_argument("--run", default=None, help="a finished default run: print its phase times")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
@@ -167,7 +170,7 @@ def main(argv=None) -> int:
     print(f"\nenv steps/s: raw {raw:,.0f}, through gymnasium.make {made:,.0f}")
 
     print(
-        f"\ntraining env steps/s ([256, 256], batch 256, UTD 1; median of {args.reps}, "
+        f"\ntraining env steps/s ([256, 256], batch 256, UTD {args.utd}; median of {args.reps}, "
         "alternating A B)"
     )
     print(f"  {'threads':>7} {'hilserl':>9} {'SB3':>9} {'ratio':>7}")
@@ -175,8 +178,8 @@ def main(argv=None) -> int:
     for th in args.threads:
         ours, sb3 = [], []
         for _ in range(args.reps):
-            ours.append(ours_train_steps_per_s(args.steps, th))
-            s = sb3_train_steps_per_s(args.steps, th)
+            ours.append(ours_train_steps_per_s(args.steps, th, args.utd))
+            s = sb3_train_steps_per_s(args.steps, th, args.utd)
             if s is not None:
                 sb3.append(s)
         mo = statistics.median(ours)
@@ -187,6 +190,10 @@ def main(argv=None) -> int:
     if not out["train"][args.threads[0]]["sb3"]:
         print("  (SB3 not installed: pip install -e '.[bench]')")
 
+    if args.no_extras:
+        if args.json:
+            Path(args.json).write_text(json.dumps(out, indent=2, default=str))
+        return 0
     print("\nAWAC updates/s and eval rollouts/s (30 episodes, one batched forward per step)")
     out["awac"], out["eval"] = {}, {}
     for th in args.threads:
