@@ -2,7 +2,7 @@
 
     .venv/bin/pip install -e ".[bench]"          # stable-baselines3, optional
     .venv/bin/python benchmarks/speed.py [--steps 1500] [--reps 3] [--threads 1 2] [--utd 1] \
-        [--run runs/seed0] [--no-extras]
+        [--run runs/seed0] [--no-extras] [--precision fp32|bf16|auto]
 
 Prints env steps/s (raw env and through ``gymnasium.make``), training env steps/s of the
 project's online loop and of SB3's ``SAC.learn`` with the same networks ([256, 256]), batch
@@ -59,7 +59,9 @@ def env_steps_per_s(make, n: int = 5000) -> float:
     return n / (time.perf_counter() - t)
 
 
-def ours_train_steps_per_s(steps: int, threads: int, utd: int = 1) -> float:
+def ours_train_steps_per_s(
+    steps: int, threads: int, utd: int = 1, precision: str = "fp32"
+) -> float:
     """The real online loop (``train_arm``) of the scratch arm, after its warm-up."""
     torch.set_num_threads(threads)
     warm = 300
@@ -70,6 +72,7 @@ def ours_train_steps_per_s(steps: int, threads: int, utd: int = 1) -> float:
         learning_starts=warm,
         quiet=True,
         utd=utd,
+        **({"precision": precision} if precision != "fp32" else {}),  # older checkouts: fp32 only
     ).resolved(SPEC)
     actor, critic = make_nets(cfg, DIMS, "bench")
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench", "cpu"))
@@ -153,6 +156,7 @@ def main(argv=None) -> int:
     p.add_argument("--reps", type=int, default=3, help="A B alternations per thread count")
     p.add_argument("--utd", type=int, default=1, help="critic updates per env step (both sides)")
     p.add_argument("--no-extras", action="store_true", help="training figures only")
+    p.add_argument("--precision", default="fp32", help="hilserl's --precision (SB3 stays fp32)")
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2], help="torch thread counts")
     p.add_argument("--run", default=None, help="a finished default run: print its phase times")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
@@ -178,7 +182,7 @@ def main(argv=None) -> int:
     for th in args.threads:
         ours, sb3 = [], []
         for _ in range(args.reps):
-            ours.append(ours_train_steps_per_s(args.steps, th, args.utd))
+            ours.append(ours_train_steps_per_s(args.steps, th, args.utd, args.precision))
             s = sb3_train_steps_per_s(args.steps, th, args.utd)
             if s is not None:
                 sb3.append(s)
