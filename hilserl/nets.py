@@ -97,20 +97,22 @@ class Actor(nn.Module):
         # log-prob and the losses (a no-op, no copy, in float32)
         return self.mean(h).float(), self.log_std(h).float().clamp(LOG_STD_MIN, LOG_STD_MAX)
 
+    def _noisy(self, obs: torch.Tensor, gen: torch.Generator | None):
+        """(mean, log_std, eps, pre-tanh sample) for one draw of the noise from ``gen``."""
+        mean, log_std = self.dist_params(obs)
+        eps = torch.randn(mean.shape, generator=gen, dtype=mean.dtype, device=mean.device)
+        return mean, log_std, eps, mean + log_std.exp() * eps
+
     def forward(
         self, obs: torch.Tensor, gen: torch.Generator | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        mean, log_std = self.dist_params(obs)
-        eps = torch.randn(mean.shape, generator=gen, dtype=mean.dtype, device=mean.device)
-        pre = mean + log_std.exp() * eps
+        mean, log_std, eps, pre = self._noisy(obs, gen)
         return torch.tanh(pre), squashed_log_prob(pre, eps, log_std), torch.tanh(mean)
 
     def sample(self, obs: torch.Tensor, gen: torch.Generator | None = None) -> torch.Tensor:
         """The action ``forward`` would draw from the same generator state, without its
         log-probability: acting needs only the action."""
-        mean, log_std = self.dist_params(obs)
-        eps = torch.randn(mean.shape, generator=gen, dtype=mean.dtype, device=mean.device)
-        return torch.tanh(mean + log_std.exp() * eps)
+        return torch.tanh(self._noisy(obs, gen)[3])
 
     @torch.no_grad()
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:

@@ -119,8 +119,7 @@ class Replay:
         kept between calls. The batches are views into it: valid until the next call."""
         idx = [self.sample_indices(batch_size, corr_fraction) for _ in range(k)]
         if corrections:
-            idx.append(torch.randint(self.n_corr, (batch_size,), generator=self.gen,
-                                     device=self.data.device))  # fmt: skip
+            idx.append(self._corr_indices(batch_size))
         idx = torch.cat(idx)
         if self._out is None or self._out.shape[0] != idx.shape[0]:
             self._out = torch.empty(idx.shape[0], self.width, device=self.data.device)
@@ -131,9 +130,13 @@ class Replay:
     def corrections(self) -> Batch:
         return self.split(self.data[: self.n_corr])
 
+    def _corr_indices(self, batch_size: int) -> torch.Tensor:
+        return torch.randint(
+            self.n_corr, (batch_size,), generator=self.gen, device=self.data.device
+        )
+
     def sample_corrections(self, batch_size: int) -> Batch:
-        i = torch.randint(self.n_corr, (batch_size,), generator=self.gen, device=self.data.device)
-        return self.split(self.data[i])
+        return self.split(self.data[self._corr_indices(batch_size)])
 
     def state_dict(self) -> dict:
         return {

@@ -35,13 +35,18 @@ RESUME_FREE = frozenset({"resume", "force", "quiet", "video", "rerun", "out", "p
 LATER_FIELDS = {"precision": "fp32"}
 
 
-def computed(cfg: RunConfig) -> dict:
-    """The part of a config that determines the numbers."""
+def _numbers(config: dict) -> dict:
+    """A config's entries that determine the numbers (a later field at its old value left out)."""
     return {
         k: v
-        for k, v in dataclasses.asdict(cfg).items()
+        for k, v in config.items()
         if k not in RESUME_FREE and LATER_FIELDS.get(k, object()) != v
     }
+
+
+def computed(cfg: RunConfig) -> dict:
+    """The part of a config that determines the numbers."""
+    return _numbers(dataclasses.asdict(cfg))
 
 
 def fingerprint(cfg: RunConfig) -> str:
@@ -59,9 +64,8 @@ def check_fingerprint(snap: dict, cfg: RunConfig, path: Path) -> None:
 
 
 def config_diff(old: dict, cfg: RunConfig) -> list[str]:
-    new = computed(cfg)
-    old = {k: v for k, v in old.items() if LATER_FIELDS.get(k, object()) != v}
-    keys = (set(old) | set(new)) - RESUME_FREE
+    new, old = computed(cfg), _numbers(old)
+    keys = set(old) | set(new)
     return sorted(k for k in keys if old.get(k, "<absent>") != new.get(k, "<absent>"))
 
 
