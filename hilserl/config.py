@@ -262,6 +262,14 @@ class RunConfig:
     video: bool = opt(False, "render HIL-SERL and scratch rollouts to video.mp4 at the end")
     rerun: bool = opt(False, "write a Rerun recording serl.rrd into the run directory")
     quiet: bool = opt(False, "no progress bars")
+    save_at: list = opt(
+        [],
+        "also save each online arm's actor at these online steps, final and validation-best "
+        "so far (budget curves: budget/<arm>_step<N>_final.pt, _best.pt); changes no number",
+        nargs="*",
+        type=int,
+        sweep=False,
+    )
     swept: str = opt(
         "", "set by `hilserl sweep`: the flag this run's group varies (in metrics.json)"
     )
@@ -365,6 +373,8 @@ class RunConfig:
         if self.preset not in ("", *PRESETS):
             raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
         check_seed_sets(self)
+        if any(not 1 <= n <= MAX_STEPS for n in self.save_at):
+            raise ValueError(f"--save-at steps must be in [1, {MAX_STEPS}], got {self.save_at}")
         if self.scratch_set:
             sc = self.scratch_config()
             if sc.target_subset is not None and not 1 <= sc.target_subset <= sc.n_critics:

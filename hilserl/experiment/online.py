@@ -26,7 +26,13 @@ from hilserl.evaluate import Evaluator
 from hilserl.experiment.build import check_finite
 from hilserl.experiment.errors import Interrupted, NumericalFault
 from hilserl.experiment.interventions import INTERVENTIONS_FILE, Intervener, make_intervener
-from hilserl.experiment.snapshot import check_fingerprint, check_state_finite, damaged, fingerprint
+from hilserl.experiment.snapshot import (
+    BUDGET,
+    check_fingerprint,
+    check_state_finite,
+    damaged,
+    fingerprint,
+)
 from hilserl.io import RunFileError, atomic_torch_save, safe_torch_load
 from hilserl.policies import TorchPolicy
 from hilserl.replay import Replay
@@ -318,6 +324,8 @@ def train_arm(
             save(step, obs, False)
             bar.update(step - bar.n)
             bar.set_postfix(dist=f"{res.curve['dist'][-1]:.3f}")
+        if step in cfg.save_at:
+            _save_budget(cfg, arm, step, sac.actor, res)
     bar.close()
     res.final_actor = copy.deepcopy(sac.actor.state_dict())
     save(budget, obs, True)
@@ -331,6 +339,25 @@ def train_arm(
     intervener.close()
     env.close()
     return res
+
+
+def _save_budget(cfg: RunConfig, arm: str, step: int, actor, res: ArmResult) -> None:
+    """``--save-at``: the actor now (what a run of this budget ends with) and the
+    validation-best so far (what it would report as best), for budget curves."""
+    from hilserl.policies import actor_checkpoint
+
+    folder = Path(cfg.out) / BUDGET
+    folder.mkdir(exist_ok=True)
+    atomic_torch_save(
+        folder / f"{arm}_step{step}_final.pt",
+        actor_checkpoint(actor, cfg, {"online_step": step, "budget": step}),
+    )
+    best = copy.deepcopy(actor)
+    best.load_state_dict(res.best_actor)
+    atomic_torch_save(
+        folder / f"{arm}_step{step}_best.pt",
+        actor_checkpoint(best, cfg, {"online_step": res.best_step, "budget": step}),
+    )
 
 
 def _log_tensors(iv_log: dict, act_dim: int) -> dict:

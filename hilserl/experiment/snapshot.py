@@ -21,13 +21,16 @@ from hilserl.config import RunConfig
 from hilserl.io import RunFileError, read_json
 
 CONFIG, METRICS, STATE, LOCK = "config.json", "metrics.json", "state", ".lock"
+BUDGET = "budget"  # --save-at: the actors at intermediate budgets
 # files a run writes besides config.json and metrics.json (a --force run removes them first)
 ARTEFACTS = (
     "corrections.pt", "prior_actor.pt", "hil_actor.pt", "scratch_actor.pt",
     "hil_final_actor.pt", "scratch_final_actor.pt", "curve.png", "video.mp4", "serl.rrd",
 )  # fmt: skip
 # flags that may differ between a run and its --resume: they change nothing computed
-RESUME_FREE = frozenset({"resume", "force", "quiet", "video", "rerun", "out", "parallel_arms"})
+RESUME_FREE = frozenset(
+    {"resume", "force", "quiet", "video", "rerun", "out", "parallel_arms", "save_at"}
+)
 
 
 # fields added after runs were made, at the value those runs had: left out of the fingerprint
@@ -111,7 +114,7 @@ def clear_for_force(out: Path) -> None:
     (out / METRICS).unlink(missing_ok=True)
     for name in ARTEFACTS:
         (out / name).unlink(missing_ok=True)
-    for p in (out / STATE).glob("*.pt"):
+    for p in (*(out / STATE).glob("*.pt"), *(out / BUDGET).glob("*.pt")):
         p.unlink()
     (out / CONFIG).unlink(missing_ok=True)
 
