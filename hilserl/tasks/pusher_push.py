@@ -303,6 +303,7 @@ SPEC = TaskSpec(
     env_id=ENV_ID,
     kwargs={"reward_type": "dense"},
     description="push a puck onto a goal; dense reward (Gymnasium Pusher's terms)",
+    tags=("medium", "dense", "contact"),
     **_PUSH,
 )
 # HIL-SERL's setting: reward 1 on success, the episode ends there (as gym-hil's sim tasks)
@@ -311,5 +312,6 @@ SPARSE_SPEC = TaskSpec(
     env_id="hilserl/PusherPushSparse-v0",
     kwargs={"reward_type": "sparse", "terminate_on_success": True},
     description="pusher_push with sparse reward, terminating on success",
+    tags=("hard", "sparse", "contact"),
     **_PUSH,
 )

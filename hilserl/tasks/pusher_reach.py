@@ -155,4 +155,5 @@ SPEC = TaskSpec(
     # `hilserl baseline --env pusher_reach --policy random|expert --episodes 500` (tested)
     calibration={"random_final": 0.1753, "expert_final": 3.0e-08},
     description="fingertip to a target; saturated: the prior alone clears the threshold",
+    tags=("easy", "dense"),
 )

@@ -68,6 +68,12 @@ class TaskSpec:
     # for the learner's env (the classifier's prediction ends episodes instead)
     success_termination: str | None = None
     description: str = ""
+    # dm_control-style tags: one difficulty (easy, medium, hard), one reward (dense, sparse),
+    # and "contact" where the task is won through contact with an object
+    tags: tuple[str, ...] = ()
+
+    def __post_init__(self):
+        check_tags(self.name, self.tags)
 
     # ---- the env -----------------------------------------------------------------------------
     def env_kwargs(self, success_radius: float | None = None, **extra) -> dict:
@@ -132,6 +138,23 @@ class TaskSpec:
 
     def with_(self, **changes) -> TaskSpec:
         return dataclasses.replace(self, **changes)
+
+
+DIFFICULTIES = ("easy", "medium", "hard")
+REWARD_TAGS = ("dense", "sparse")
+OTHER_TAGS = ("contact",)
+
+
+def check_tags(name: str, tags: tuple[str, ...]) -> None:
+    """A task's tags: empty (a third-party spec), or one difficulty, one reward and extras."""
+    if not tags:
+        return
+    unknown = [t for t in tags if t not in (*DIFFICULTIES, *REWARD_TAGS, *OTHER_TAGS)]
+    if unknown:
+        raise ValueError(f"task {name!r}: unknown tags {unknown}")
+    for kind, vocab in (("difficulty", DIFFICULTIES), ("reward", REWARD_TAGS)):
+        if sum(t in vocab for t in tags) != 1:
+            raise ValueError(f"task {name!r}: tags need exactly one {kind} ({', '.join(vocab)})")
 
 
 class CallablePolicy:
