@@ -273,6 +273,11 @@ class PusherPushEnv(Arm2LinkEnv):
 # calibration alone: random 0.13 m, the clone of 60 expert episodes 0.08-0.095 m (it does not
 # clear it), the expert 0.002 m.
 THRESHOLD = 0.05
+# the push preset: what a plain `hilserl run --env pusher_push` runs (the contact tasks share it)
+RECOMMENDED = (
+    "--utd", "2", "--actor-objective", "sac_bc", "--gamma", "0.97", "--symmetric",
+    "--layer-norm", "--interventions",
+)  # fmt: skip
 _PUSH = {
     "entry_point": "hilserl.tasks.pusher_push:PusherPushEnv",
     "max_episode_steps": MAX_EPISODE_STEPS,
@@ -286,11 +291,8 @@ _PUSH = {
     "budgets": Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000),
     # `benchmarks/push_calibration.py`; `hilserl tasks --measure N` re-measures (tested)
     "calibration": {"random_final": 0.1298, "expert_final": 0.0021, "bc60_success": 0.31},
-    # measured on seeds 0-2 (README, "The push task"); a plain `hilserl run --env` runs it
-    "recommended": (
-        "--utd", "2", "--actor-objective", "sac_bc", "--gamma", "0.97", "--symmetric",
-        "--layer-norm", "--interventions",
-    ),
+    # measured on seeds 0-2 (docs/studies/push.md); a plain `hilserl run --env` runs it
+    "recommended": RECOMMENDED,
     "default_preset": "recommended",
     "rewards": {
         "dense": {"reward_type": "dense", "terminate_on_success": False},
