@@ -24,7 +24,7 @@ from pathlib import Path
 from eval import ablation
 from hilserl.cli import _config, build_parser
 from hilserl.config import RunConfig
-from hilserl.sweep import _prepare, plan, run_local
+from hilserl.experiment.sweep import _prepare, plan, run_local
 
 # name -> flags, in the order of the README's table
 VARIANTS = {

@@ -15,11 +15,11 @@ import sys
 import torch
 
 from hilserl.config import RunConfig, seed_sets
-from hilserl.evaluate import Evaluator
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.policies import TorchPolicy
 from hilserl.experiment import collect_corrections, torch_gen
-from hilserl.nets import Actor
-from hilserl.policies import TorchPolicy
-from hilserl.sac import bc_loss
+from hilserl.learners.nets import Actor
+from hilserl.learners.sac import bc_loss
 from hilserl.tasks.pusher_reach import OBS_SCALE, SPEC
 
 

@@ -21,15 +21,15 @@ import time
 
 import torch
 
-from hilserl.awac import critic_loss, td_target
 from hilserl.config import RunConfig
+from hilserl.core.system import tune_malloc
 from hilserl.experiment import Dims, make_nets, make_replay, sac_config, torch_gen
-from hilserl.nets import polyak_
-from hilserl.sac import SAC, sac_actor_loss
-from hilserl.system import tune_malloc
+from hilserl.learners.awac import critic_loss, td_target
+from hilserl.learners.nets import polyak_
+from hilserl.learners.sac import SAC, sac_actor_loss
 
 try:
-    from hilserl.system import autocast
+    from hilserl.core.system import autocast
 except ImportError:  # a checkout from before --precision: float32 only
 
     def autocast(precision):

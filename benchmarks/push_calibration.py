@@ -11,7 +11,7 @@ graded on the final puck-goal distance (``info["distance"]`` at the episode's la
   each training seed, evaluated on 100 seeds (4,000,000+).
 
 The clone is meant to be clearly imperfect: that is what leaves the online phase room to improve
-(SPEC.md: 0.19-0.30 success at 0.05 m on the prototype). Prints one table; a few minutes on CPU.
+(the prototype's clone: 0.19-0.30 success at 0.05 m). Prints one table; a few minutes on CPU.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from hilserl.nets import Actor
+from hilserl.learners.nets import Actor
 from hilserl.tasks.pusher_push import ENV_ID, MAX_EPISODE_STEPS, OBS_SCALE
 from scripted_expert.push import PushExpert
 

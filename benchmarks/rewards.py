@@ -28,9 +28,9 @@ from eval.stats import excludes_zero, newcombe_diff_interval, wilson_interval
 def regrade(run: dict, which: str = "hil_final", task: str = "pusher_push_sparse") -> int:
     """Successes of the run's ``<which>_actor.pt`` on its test seeds, judged by ``task``."""
     from hilserl import tasks
-    from hilserl.evaluate import Evaluator
-    from hilserl.io import read_json
-    from hilserl.policies import TorchPolicy, load_actor
+    from hilserl.core.evaluate import Evaluator
+    from hilserl.core.io import read_json
+    from hilserl.core.policies import TorchPolicy, load_actor
 
     spec = tasks.get(task)
     start = read_json(Path(run["run_dir"]) / "config.json")["test_seed_start"]

@@ -24,8 +24,8 @@ import torch
 from eval.stats import wilson_interval
 from hilserl import tasks
 from hilserl.config import RunConfig, seed_sets
-from hilserl.evaluate import Evaluator
-from hilserl.io import atomic_write_json
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.io import atomic_write_json
 
 
 class SB3Policy:

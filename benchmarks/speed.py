@@ -26,9 +26,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hilserl.awac import AWACConfig, train_prior
 from hilserl.config import RunConfig, seed_sets
-from hilserl.evaluate import Evaluator
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.policies import TorchPolicy
+from hilserl.core.system import tune_malloc
 from hilserl.experiment import (
     Dims,
     collect_corrections,
@@ -39,9 +40,8 @@ from hilserl.experiment import (
     train_arm,
 )
 from hilserl.experiment.hooks import Hooks
-from hilserl.policies import TorchPolicy
-from hilserl.sac import SAC
-from hilserl.system import tune_malloc
+from hilserl.learners.awac import AWACConfig, train_prior
+from hilserl.learners.sac import SAC
 from hilserl.tasks.pusher_reach import SPEC, PusherReachEnv
 
 DIMS = Dims.of(SPEC)

@@ -1,6 +1,7 @@
 """Curve figures from saved metrics: eval mean final metric vs online samples, both arms.
 
-Each function returns a matplotlib ``Figure``; writing it is the caller's (``hilserl.report``)."""
+Each function returns a matplotlib ``Figure``; writing it is the caller's
+(``hilserl.cli.report``)."""
 
 from __future__ import annotations
 

@@ -8,15 +8,15 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from hilserl.checks import ACTIVATIONS, check_device, check_domains, parse_overrides
-from hilserl.seeding import (  # noqa: F401  (seed_sets re-exported for callers)
+from hilserl.core.checks import ACTIVATIONS, check_device, check_domains, parse_overrides
+from hilserl.core.seeding import (  # noqa: F401  (seed_sets re-exported for callers)
     CORR_SEEDS_PER_RUN,
     EVAL_SEED_START,
     TEST_SEED_START,
     check_seed_sets,
     seed_sets,
 )
-from hilserl.system import PRECISIONS
+from hilserl.core.system import PRECISIONS
 
 DEFAULT_TASK = "hilserl/PusherReach-v0"
 PRESETS = ("recommended", "reference")

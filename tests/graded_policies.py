@@ -12,7 +12,7 @@ def from_checkpoint(obs):
     """The actor checkpoint named by $HILSERL_TEST_ACTOR, behind the one-observation interface."""
     global _actor
     if _actor is None:
-        from hilserl.policies import TorchPolicy, load_actor
+        from hilserl.core.policies import TorchPolicy, load_actor
 
         _actor = TorchPolicy(load_actor(os.environ["HILSERL_TEST_ACTOR"]))
     return _actor.act(np.asarray(obs)[None])[0]

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from hilserl.api import Budgets, TaskSpec, make_task, run
-from hilserl.io import safe_torch_load
+from hilserl.core.io import safe_torch_load
 from tests import thirdparty_env as te
 
 FILES = ("metrics.json", "config.json", "corrections.pt", "prior_actor.pt", "hil_actor.pt",

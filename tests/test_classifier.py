@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 import torch
 
-from hilserl import classifier as C
 from hilserl import tasks
 from hilserl.config import RunConfig
+from hilserl.core.io import RunFileError, atomic_torch_save, safe_torch_load
 from hilserl.experiment import learned_reward as L
 from hilserl.experiment.run import run
-from hilserl.io import RunFileError, atomic_torch_save, safe_torch_load
+from hilserl.learners import classifier as C
 from hilserl.tasks.pusher_push import PusherPushEnv
 
 

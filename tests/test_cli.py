@@ -6,7 +6,7 @@ import subprocess
 import pytest
 import torch
 
-from hilserl.io import safe_torch_load
+from hilserl.core.io import safe_torch_load
 
 METRIC_KEYS = {
     "threshold", "corr_episodes", "prior_eval_dist", "prior_success_rate",

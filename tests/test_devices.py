@@ -13,13 +13,16 @@ from pathlib import Path
 
 import torch
 
-from hilserl.seeding import torch_gen
+from hilserl.core.seeding import torch_gen
 
 PACKAGE = Path(__file__).resolve().parents[1] / "hilserl"
 DRAWS = {"randn", "rand", "randint", "randperm", "normal", "bernoulli", "multinomial"}
 CREATORS = {"tensor", "zeros", "ones", "empty", "full", "arange", "linspace", "eye"}
 # the modules whose tensors live on the learner's device (--device)
-LEARNER = ["sac.py", "awac.py", "replay.py", "optim.py", "experiment/online.py"]
+LEARNER = [
+    "learners/sac.py", "learners/awac.py", "learners/replay.py", "learners/optim.py",
+    "experiment/online.py",
+]  # fmt: skip
 
 
 def _torch_calls(path: Path, names: set[str]):

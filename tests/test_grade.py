@@ -13,10 +13,10 @@ import torch
 import hilserl
 from hilserl import tasks
 from hilserl.config import RunConfig, seed_sets
-from hilserl.grade import grade, grading_seeds, load_graded_policy
-from hilserl.io import RunFileError
-from hilserl.nets import Actor
-from hilserl.policies import actor_checkpoint
+from hilserl.core.io import RunFileError
+from hilserl.core.policies import actor_checkpoint
+from hilserl.interop.grade import grade, grading_seeds, load_graded_policy
+from hilserl.learners.nets import Actor
 
 ROOT = Path(__file__).resolve().parents[1]
 REACH = tasks.get("pusher_reach")
@@ -41,7 +41,7 @@ def checkpoint(tmp_path_factory):
 
 
 def test_grading_is_deterministic_and_on_the_test_seeds_only(monkeypatch):
-    import hilserl.grade as grade_mod
+    import hilserl.interop.grade as grade_mod
 
     used = []
 
@@ -66,8 +66,8 @@ def test_a_checkpoint_its_callable_and_its_onnx_export_give_the_same_outcomes(
     checkpoint, tmp_path, monkeypatch
 ):
     pytest.importorskip("onnxruntime")
-    from hilserl.onnx_export import export_actor, task_observations
-    from hilserl.policies import load_actor
+    from hilserl.core.policies import load_actor
+    from hilserl.interop.onnx import export_actor, task_observations
 
     onnx = tmp_path / "actor.onnx"
     diff = export_actor(load_actor(checkpoint), onnx, task_observations(REACH, 1_000))

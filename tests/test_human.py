@@ -16,7 +16,7 @@ import torch
 
 from hilserl import tasks
 from hilserl.cli import EXIT_INTERRUPTED, _interventions_shorthand
-from hilserl.human import InputLog, teleop_action
+from hilserl.viewing.human import InputLog, teleop_action
 
 NEEDS_X = pytest.mark.skipif(
     not (shutil.which("Xvfb") and shutil.which("xdotool")),

@@ -9,10 +9,10 @@ import torch
 from torch.distributions import Normal, TransformedDistribution
 from torch.distributions.transforms import TanhTransform
 
-from hilserl.awac import awac_actor_loss, critic_loss, td_target
-from hilserl.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
-from hilserl.replay import Batch, Replay
-from hilserl.sac import SAC, SACConfig, bc_loss
+from hilserl.learners.awac import awac_actor_loss, critic_loss, td_target
+from hilserl.learners.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
+from hilserl.learners.replay import Batch, Replay
+from hilserl.learners.sac import SAC, SACConfig, bc_loss
 
 
 def gen(seed=0):
@@ -231,7 +231,7 @@ def test_auto_alpha_moves_towards_the_target_entropy(log_std, rises):
 
 
 def test_flat_adam_matches_torch_adam_and_survives_module_zero_grad():
-    from hilserl.optim import FlatAdam
+    from hilserl.learners.optim import FlatAdam
 
     def model():
         torch.manual_seed(0)
@@ -257,8 +257,8 @@ def test_every_random_draw_is_made_on_its_generators_device(monkeypatch):
     """The CUDA path, checked on CPU: each draw names the device its generator lives on (a CUDA
     generator cannot fill a CPU tensor; `randperm` without `device=` crashed with
     --target-subset on CUDA)."""
-    import hilserl.awac as awac_mod
-    from hilserl.replay import Replay
+    import hilserl.learners.awac as awac_mod
+    from hilserl.learners.replay import Replay
 
     seen = []
     for name in ("randperm", "randint", "randn"):
@@ -363,7 +363,7 @@ def test_bf16_updates_are_reproducible_float32_kept_and_learn_like_fp32():
 
 
 def test_precision_auto_follows_the_hardware(monkeypatch):
-    from hilserl import system
+    from hilserl.core import system
 
     monkeypatch.setattr(system, "bf16_native", lambda device="cpu": False)
     assert system.resolve_precision("auto") == "fp32"

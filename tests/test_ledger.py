@@ -9,7 +9,7 @@ import pytest
 from eval.ledger import build_ledger, to_csv, to_json, to_markdown, to_terminal
 from eval.runs import find_runs, load_run
 from eval.stats import wilson_interval
-from hilserl.report import write_report, write_run_curve
+from hilserl.cli.report import write_report, write_run_curve
 
 N = 30
 # seed: (prior dist, prior k, HIL k, scratch k, scratch steps-to-threshold) -- the reference

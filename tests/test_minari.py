@@ -1,4 +1,4 @@
-"""hilserl.minari_io: corrections to a Minari dataset and back, unchanged; clear errors for a
+"""hilserl.interop.minari: corrections to a Minari dataset and back, unchanged; clear errors for a
 dataset that does not fit the task. Skipped without the optional extra (hilserl[minari])."""
 
 import pytest
@@ -10,7 +10,7 @@ from hilserl.experiment.corrections import collect_corrections
 from tests import thirdparty_env as te
 
 minari = pytest.importorskip("minari", reason="optional extra: pip install 'hilserl[minari]'")
-from hilserl.minari_io import export_corrections, load_corrections  # noqa: E402
+from hilserl.interop.minari import export_corrections, load_corrections  # noqa: E402
 
 DATASET = "hilserl/pusher_reach-expert-v0"
 

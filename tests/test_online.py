@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from hilserl.config import RunConfig, seed_sets
-from hilserl.evaluate import Evaluator
+from hilserl.core.evaluate import Evaluator
 from hilserl.experiment import (
     Dims,
     Intervener,
@@ -20,7 +20,7 @@ from hilserl.experiment import (
     train_arm,
 )
 from hilserl.experiment.hooks import Hooks
-from hilserl.sac import SAC
+from hilserl.learners.sac import SAC
 
 
 def test_intervener_rule():

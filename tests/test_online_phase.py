@@ -7,12 +7,12 @@ import pytest
 import torch
 
 from hilserl import cli, tasks
-from hilserl.awac import AWACConfig, awac_actor_loss, log_likelihood, train_prior
-from hilserl.checks import parse_overrides
 from hilserl.config import SCRATCH_FIELDS, RunConfig
+from hilserl.core.checks import parse_overrides
 from hilserl.experiment.build import awac_config
-from hilserl.nets import Actor, EnsembleCritic
-from hilserl.replay import Replay
+from hilserl.learners.awac import AWACConfig, awac_actor_loss, log_likelihood, train_prior
+from hilserl.learners.nets import Actor, EnsembleCritic
+from hilserl.learners.replay import Replay
 
 
 def gen(seed=0):

@@ -5,9 +5,14 @@ from __future__ import annotations
 import pytest
 from rerun.chunk import RrdReader
 
-from hilserl.recording import APPLICATION_ID, RerunRecorder, arm_positions, read_entity_paths
 from hilserl.tasks.pusher_reach import MAX_EPISODE_STEPS as EPISODE_STEPS
 from hilserl.tasks.pusher_reach import SPEC
+from hilserl.viewing.recording import (
+    APPLICATION_ID,
+    RerunRecorder,
+    arm_positions,
+    read_entity_paths,
+)
 from scripted_expert import ScriptedExpert
 
 ARMS = ("hil", "scratch")

@@ -4,9 +4,9 @@ import pytest
 import torch
 
 from hilserl.config import RunConfig, seed_sets
-from hilserl.evaluate import Evaluator
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.policies import TorchPolicy
 from hilserl.experiment import Dims, build_prior, collect_corrections
-from hilserl.policies import TorchPolicy
 
 pytestmark = pytest.mark.regression
 

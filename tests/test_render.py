@@ -10,8 +10,8 @@ import imageio_ffmpeg
 import numpy as np
 import pytest
 
-from hilserl.render import HOLD_S, render_rollouts
 from hilserl.tasks.pusher_reach import MAX_EPISODE_STEPS as EPISODE_STEPS
+from hilserl.viewing.render import HOLD_S, render_rollouts
 from scripted_expert import ScriptedExpert
 
 SEEDS = [3, 11]

@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 
 from hilserl import cli
 from hilserl.config import RunConfig
-from hilserl.io import RunFileError, atomic_write_json
-from hilserl.policies import load_actor, load_policy
+from hilserl.core.io import RunFileError, atomic_write_json
+from hilserl.core.policies import load_actor, load_policy
 
 # a small real run: ~10 s, long enough to be killed half-way
 SMALL = ["--corr-episodes", "4", "--prior-steps", "200", "--hil-steps", "600",

@@ -12,8 +12,8 @@ from gymnasium.utils.env_checker import check_env
 
 import hilserl
 from hilserl import tasks
-from hilserl.evaluate import Evaluator
-from hilserl.policies import RandomPolicy
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.policies import RandomPolicy
 
 SPECS = list(tasks.SUITE.values())
 IDS = [s.name for s in SPECS]

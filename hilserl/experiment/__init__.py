@@ -6,6 +6,7 @@ recording, signals), ``metrics`` (the metrics.json schema), ``summary`` (the pri
 and ``run`` (the phases in order).
 """
 
+from hilserl.core.seeding import stream_seed, torch_gen
 from hilserl.experiment.build import Dims, build_prior, make_nets, make_replay, sac_config
 from hilserl.experiment.corrections import collect_corrections
 from hilserl.experiment.errors import Interrupted, NumericalFault
@@ -14,7 +15,6 @@ from hilserl.experiment.metrics import build_metrics
 from hilserl.experiment.online import ArmResult, train_arm
 from hilserl.experiment.run import run
 from hilserl.experiment.summary import format_summary
-from hilserl.seeding import stream_seed, torch_gen
 
 __all__ = [
     "ArmResult", "Dims", "Interrupted", "Intervener", "NumericalFault", "build_metrics",

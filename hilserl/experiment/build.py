@@ -8,14 +8,14 @@ from dataclasses import dataclass
 
 import torch
 
-from hilserl.awac import AWACConfig, train_prior
 from hilserl.config import RunConfig
+from hilserl.core.seeding import stream_seed, torch_gen
+from hilserl.core.system import resolve_precision
 from hilserl.experiment.errors import NumericalFault
-from hilserl.nets import Actor, EnsembleCritic
-from hilserl.replay import Replay
-from hilserl.sac import SACConfig
-from hilserl.seeding import stream_seed, torch_gen
-from hilserl.system import resolve_precision
+from hilserl.learners.awac import AWACConfig, train_prior
+from hilserl.learners.nets import Actor, EnsembleCritic
+from hilserl.learners.replay import Replay
+from hilserl.learners.sac import SACConfig
 from hilserl.tasks import TaskSpec
 
 COLUMNS = ("obs", "action", "reward", "next_obs", "terminated", "truncated")

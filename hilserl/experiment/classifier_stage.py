@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hilserl.classifier import Labelled, SuccessClassifier
+from hilserl.core.io import safe_torch_load
 from hilserl.experiment.learned_reward import (
     ONLINE_FILE,
     LearnedReward,
@@ -26,7 +26,7 @@ from hilserl.experiment.learned_reward import (
     rollouts,
     training_spec,
 )
-from hilserl.io import safe_torch_load
+from hilserl.learners.classifier import Labelled, SuccessClassifier
 from hilserl.tasks import TaskSpec
 
 
@@ -38,7 +38,7 @@ class ClassifierStage:
     FILE = "classifier.pt"
 
     def __init__(self, cfg, spec: TaskSpec, dims, seeds: dict, out: Path):
-        from hilserl.classifier import ClassifierConfig
+        from hilserl.learners.classifier import ClassifierConfig
 
         self.cfg, self.spec, self.dims, self.out = cfg, spec, dims, Path(out)
         self.train_spec = training_spec(spec)
@@ -56,8 +56,8 @@ class ClassifierStage:
         self.info["oracle"] = self.oracle
 
     def _fit(self, data: Labelled, stream: str) -> tuple[SuccessClassifier, dict]:
-        from hilserl.classifier import quality, split, train_classifier
-        from hilserl.seeding import torch_gen
+        from hilserl.core.seeding import torch_gen
+        from hilserl.learners.classifier import quality, split, train_classifier
 
         gen = torch_gen(self.cfg.seed, stream, "cpu")  # the classifier trains on the CPU
         train, held = split(data, self.ccfg.holdout, gen)
@@ -77,7 +77,7 @@ class ClassifierStage:
         if self.loaded:
             return corr  # the prior is loaded from its state, the classifier below
         t = time.perf_counter()
-        from hilserl.seeding import stream_seed
+        from hilserl.core.seeding import stream_seed
 
         rng = np.random.default_rng(stream_seed(self.cfg.seed, "classifier/random"))
         n, radius = self.dims.act_dim, self.cfg.success_radius
@@ -92,8 +92,8 @@ class ClassifierStage:
     def second(self, corr: dict, prior) -> dict:
         """+ the prior's rollouts -> the classifier the online phase uses (saved); the
         corrections relabelled by it (for the replay)."""
-        from hilserl.classifier import classifier_checkpoint, load_classifier
-        from hilserl.io import atomic_torch_save
+        from hilserl.core.io import atomic_torch_save
+        from hilserl.learners.classifier import classifier_checkpoint, load_classifier
 
         t = time.perf_counter()
         if self.loaded:
@@ -129,7 +129,7 @@ def classifier_metrics(stage: ClassifierStage, results: dict, finals: dict, test
     """metrics.json's ``classifier``: data, held-out quality, the online audit per arm (totals
     and per interval), the final policies' claimed vs true successes on the test seeds, and
     warnings; writes the HIL-SERL arm's online mistakes to ``classifier_online.pt``."""
-    from hilserl.io import atomic_torch_save
+    from hilserl.core.io import atomic_torch_save
 
     m = dict(stage.info)
     online = {}

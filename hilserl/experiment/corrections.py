@@ -60,7 +60,7 @@ def corrections_for(cfg, spec: TaskSpec, seeds) -> dict:
         )
     if not cfg.corrections_from:
         return collect_corrections(spec, seeds["corrections"], cfg.success_radius)
-    from hilserl.minari_io import load_corrections
+    from hilserl.interop.minari import load_corrections
 
     root = cfg.minari_root or None
     return load_corrections(cfg.corrections_from, spec, cfg.corr_episodes, root)

@@ -8,9 +8,9 @@ import sys
 from pathlib import Path
 
 from hilserl.config import RunConfig
-from hilserl.evaluate import EvalResult
+from hilserl.core.evaluate import EvalResult
+from hilserl.core.system import stop_pool
 from hilserl.experiment.errors import Interrupted
-from hilserl.system import stop_pool
 
 
 class Hooks:
@@ -23,7 +23,7 @@ class Hooks:
         self.rec = None
         self.children: list = []  # process pools to stop on interrupt
         if cfg.rerun:
-            from hilserl.recording import RerunRecorder
+            from hilserl.viewing.recording import RerunRecorder
 
             self.rec = RerunRecorder(out / "serl.rrd")
 

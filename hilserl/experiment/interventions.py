@@ -47,7 +47,7 @@ class Intervener:
         return self.expert.act(obs)
 
     def mark(self) -> int:
-        return 0  # a script never marks an episode (see hilserl.human)
+        return 0  # a script never marks an episode (see hilserl.viewing.human)
 
     def hud(self, **status) -> None:
         pass
@@ -71,8 +71,8 @@ def make_intervener(cfg, spec, env):
                           expert=expert)  # fmt: skip
     from pathlib import Path
 
-    from hilserl.human import HumanIntervener
-    from hilserl.io import RunFileError, safe_torch_load
+    from hilserl.core.io import RunFileError, safe_torch_load
+    from hilserl.viewing.human import HumanIntervener
 
     recorded = None
     if cfg.human_replay:

@@ -28,8 +28,8 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from hilserl.classifier import SOURCES, Labelled, SuccessClassifier
-from hilserl.io import RunFileError, safe_torch_load
+from hilserl.core.io import RunFileError, safe_torch_load
+from hilserl.learners.classifier import SOURCES, Labelled, SuccessClassifier
 from hilserl.tasks import TaskSpec
 
 MISTAKES_CAP = 50_000  # online states the audit keeps where the classifier was wrong

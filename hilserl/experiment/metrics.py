@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from eval.stats import newcombe_diff_interval, steps_to_threshold
-from hilserl.evaluate import EvalResult
+from hilserl.core.evaluate import EvalResult
 
 ARMS = ("hil", "scratch")
 

@@ -22,7 +22,10 @@ import numpy as np
 import torch
 
 from hilserl.config import RunConfig
-from hilserl.evaluate import Evaluator
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.io import RunFileError, atomic_torch_save, safe_torch_load
+from hilserl.core.policies import TorchPolicy
+from hilserl.core.seeding import seed_sets, stream_seed
 from hilserl.experiment.build import check_finite
 from hilserl.experiment.errors import Interrupted, NumericalFault
 from hilserl.experiment.interventions import INTERVENTIONS_FILE, Intervener, make_intervener
@@ -33,11 +36,8 @@ from hilserl.experiment.snapshot import (
     damaged,
     fingerprint,
 )
-from hilserl.io import RunFileError, atomic_torch_save, safe_torch_load
-from hilserl.policies import TorchPolicy
-from hilserl.replay import Replay
-from hilserl.sac import SAC
-from hilserl.seeding import seed_sets, stream_seed
+from hilserl.learners.replay import Replay
+from hilserl.learners.sac import SAC
 from hilserl.tasks import TaskSpec
 
 
@@ -344,7 +344,7 @@ def train_arm(
 def _save_budget(cfg: RunConfig, arm: str, step: int, actor, res: ArmResult) -> None:
     """``--save-at``: the actor now (what a run of this budget ends with) and the
     validation-best so far (what it would report as best), for budget curves."""
-    from hilserl.policies import actor_checkpoint
+    from hilserl.core.policies import actor_checkpoint
 
     folder = Path(cfg.out) / BUDGET
     folder.mkdir(exist_ok=True)

@@ -19,7 +19,11 @@ import numpy as np
 import torch
 
 from hilserl.config import RunConfig
-from hilserl.evaluate import EvalResult, Evaluator
+from hilserl.core.evaluate import EvalResult, Evaluator
+from hilserl.core.io import atomic_torch_save, atomic_write_json, safe_torch_load
+from hilserl.core.policies import RandomPolicy, TorchPolicy, actor_checkpoint
+from hilserl.core.seeding import seed_sets, stream_seed, torch_gen
+from hilserl.core.system import bf16_native, resolve_precision, tune_malloc, worker_init
 from hilserl.experiment.build import (
     Dims,
     build_prior,
@@ -44,11 +48,7 @@ from hilserl.experiment.snapshot import (
     locked,
     preflight,
 )
-from hilserl.io import atomic_torch_save, atomic_write_json, safe_torch_load
-from hilserl.policies import RandomPolicy, TorchPolicy, actor_checkpoint
-from hilserl.sac import SAC
-from hilserl.seeding import seed_sets, stream_seed, torch_gen
-from hilserl.system import bf16_native, resolve_precision, tune_malloc, worker_init
+from hilserl.learners.sac import SAC
 from hilserl.tasks import TaskSpec
 
 
@@ -69,7 +69,7 @@ def run(config: RunConfig, task: TaskSpec | None = None) -> dict:
     spec = task if task is not None else config.task()
     spec = spec.with_reward(config.reward)  # classifier: evaluated on the sparse env
     if config.interventions and config.intervener == "human" and not config.human_replay:
-        from hilserl.human import display_problem
+        from hilserl.viewing.human import display_problem
 
         if display_problem():
             raise ValueError(display_problem())
@@ -340,12 +340,12 @@ def _artefacts(cfg, spec, dims, m, results, tests, hooks, out: Path, seeds) -> N
             env = spec.make_env(cfg.success_radius)
             hooks.rec.log_rollout(arm, env, TorchPolicy(pol), seeds["test"].start)
             env.close()
-    from hilserl.report import write_run_curve
+    from hilserl.cli.report import write_run_curve
 
     write_run_curve(m, out / "curve.png")
     if cfg.video:
-        from hilserl.policies import load_policy
-        from hilserl.render import render_rollouts
+        from hilserl.core.policies import load_policy
+        from hilserl.viewing.render import render_rollouts
 
         pols = {n: load_policy(n, out) for n in results}
         render_rollouts(pols, list(seeds["test"])[:3], out / "video.mp4", spec=spec)

@@ -18,7 +18,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from hilserl.config import RunConfig
-from hilserl.io import RunFileError, read_json
+from hilserl.core.io import RunFileError, read_json
 
 CONFIG, METRICS, STATE, LOCK = "config.json", "metrics.json", "state", ".lock"
 BUDGET = "budget"  # --save-at: the actors at intermediate budgets

@@ -16,8 +16,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from hilserl.io import atomic_write_bytes
-from hilserl.nets import Actor
+from hilserl.core.io import atomic_write_bytes
+from hilserl.learners.nets import Actor
 
 TOLERANCE = 1e-5  # max abs difference against the torch actor, on VERIFY_N observations
 VERIFY_N = 1_000

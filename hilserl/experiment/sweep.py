@@ -20,9 +20,9 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from hilserl.config import RunConfig
+from hilserl.core.io import read_json
+from hilserl.core.system import stop_pool, worker_init
 from hilserl.experiment.snapshot import config_diff, locked
-from hilserl.io import read_json
-from hilserl.system import stop_pool, worker_init
 
 
 class SweepFailed(RuntimeError):
@@ -141,7 +141,7 @@ def sweep(
 def _sweep(base, jobs, todo, out: Path, workers, backend, ray_address) -> dict:
     from tqdm import tqdm
 
-    from hilserl.report import write_report
+    from hilserl.cli.report import write_report
 
     print(
         f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already finished, "

@@ -6,7 +6,7 @@ anyone's) back into that dict. Minari is an optional extra, ``pip install 'hilse
 imported only when these are called::
 
     spec = hilserl.tasks.get("pusher_reach")
-    corr = hilserl.io.safe_torch_load("runs/seed0/corrections.pt")
+    corr = hilserl.core.io.safe_torch_load("runs/seed0/corrections.pt")
     export_corrections(corr, spec, "hilserl/pusher_reach-expert-v0", root="datasets")
     assert load_corrections("hilserl/pusher_reach-expert-v0", spec, root="datasets")  # == corr
 

@@ -6,8 +6,8 @@ import numpy as np
 
 from hilserl import tasks
 from hilserl.config import BaselineConfig
-from hilserl.evaluate import Evaluator
-from hilserl.policies import load_policy
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.policies import load_policy
 
 
 def baseline(cfg: BaselineConfig, chunk: int = 100) -> dict:

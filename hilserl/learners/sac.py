@@ -19,11 +19,11 @@ from dataclasses import dataclass
 import torch
 from torch.nn import functional as F
 
-from hilserl.awac import awac_actor_loss, critic_loss, td_target
-from hilserl.nets import Actor, EnsembleCritic, polyak_
-from hilserl.optim import flat_adam
-from hilserl.replay import Batch
-from hilserl.system import autocast
+from hilserl.core.system import autocast
+from hilserl.learners.awac import awac_actor_loss, critic_loss, td_target
+from hilserl.learners.nets import Actor, EnsembleCritic, polyak_
+from hilserl.learners.optim import flat_adam
+from hilserl.learners.replay import Batch
 
 ACTOR_OBJECTIVES = ("sac", "awac", "sac_bc")
 

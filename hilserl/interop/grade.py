@@ -27,9 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from eval.stats import newcombe_diff_interval, wilson_interval
-from hilserl.evaluate import EpisodeError, Evaluator
-from hilserl.io import RunFileError
-from hilserl.seeding import TEST_SEED_START
+from hilserl.core.evaluate import EpisodeError, Evaluator
+from hilserl.core.io import RunFileError
+from hilserl.core.seeding import TEST_SEED_START
 
 GRADE_FORMAT = "hilserl-grade-v1"
 
@@ -101,8 +101,8 @@ class SB3Policy:
 def load_graded_policy(ref: str, spec):
     """The policy behind a SPEC string (see the module docstring)."""
     from hilserl import tasks
+    from hilserl.core.policies import TorchPolicy, load_actor, load_policy
     from hilserl.experiment.build import Dims
-    from hilserl.policies import TorchPolicy, load_actor, load_policy
 
     if ref in ("expert", "random"):
         return load_policy(ref, task=spec)
@@ -116,7 +116,7 @@ def load_graded_policy(ref: str, spec):
             raise RunFileError(f"policy file not found: {path}")
         dims = Dims.of(spec)
         actor = load_actor(path, expect_dims=(dims.obs_dim, dims.act_dim))
-        from hilserl.io import safe_torch_load
+        from hilserl.core.io import safe_torch_load
 
         trained_on = safe_torch_load(path).get("env_id")
         try:

@@ -21,8 +21,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from hilserl.io import RunFileError, safe_torch_load
-from hilserl.nets import _scale, init_linear_, mlp_trunk
+from hilserl.core.io import RunFileError, safe_torch_load
+from hilserl.learners.nets import _scale, init_linear_, mlp_trunk
 
 CLASSIFIER_FORMAT = "hilserl-classifier-v1"
 SOURCES = ("corrections", "random", "prior", "online")  # where a labelled state came from

@@ -36,9 +36,9 @@ def cmd_run(ns: argparse.Namespace) -> int:
 
 
 def cmd_export(ns: argparse.Namespace) -> int:
-    from hilserl.io import safe_torch_load
-    from hilserl.minari_io import export_corrections
-    from hilserl.policies import run_task
+    from hilserl.core.io import safe_torch_load
+    from hilserl.core.policies import run_task
+    from hilserl.interop.minari import export_corrections
 
     run = Path(ns.run)
     spec = run_task(run)
@@ -60,7 +60,7 @@ def cmd_tasks(ns: argparse.Namespace) -> int:
 
 
 def cmd_baseline(ns: argparse.Namespace) -> int:
-    from hilserl.baseline import baseline
+    from hilserl.experiment.baseline import baseline
 
     cfg = _config(BaselineConfig, ns)
     res = baseline(cfg)
@@ -86,10 +86,10 @@ def cmd_baseline(ns: argparse.Namespace) -> int:
 
 def cmd_report(ns: argparse.Namespace) -> int:
     from eval.runs import find_runs
-    from hilserl.report import write_report
+    from hilserl.cli.report import write_report
 
     if ns.leaderboard:
-        from hilserl.grade import leaderboard_table, read_leaderboard
+        from hilserl.interop.grade import leaderboard_table, read_leaderboard
 
         if not Path(ns.leaderboard).is_file():
             raise CliError(f"no such leaderboard: {ns.leaderboard}")
@@ -103,7 +103,7 @@ def cmd_report(ns: argparse.Namespace) -> int:
         raise CliError(f"not a directory: {', '.join(missing)}")
     if ns.ablation:
         from eval import ablation
-        from hilserl.io import atomic_write_text
+        from hilserl.core.io import atomic_write_text
 
         rows = ablation.build(dirs)
         print(ablation.to_text(rows), end="")
@@ -123,8 +123,14 @@ def cmd_report(ns: argparse.Namespace) -> int:
 
 def cmd_grade(ns: argparse.Namespace) -> int:
     from hilserl import tasks
-    from hilserl.grade import append_leaderboard, compare, grade, load_graded_policy, summary
-    from hilserl.io import atomic_write_json
+    from hilserl.core.io import atomic_write_json
+    from hilserl.interop.grade import (
+        append_leaderboard,
+        compare,
+        grade,
+        load_graded_policy,
+        summary,
+    )
 
     spec = tasks.get(ns.env_id)
     for f in (ns.json, ns.leaderboard):
@@ -144,8 +150,8 @@ def cmd_grade(ns: argparse.Namespace) -> int:
 
 
 def cmd_export_onnx(ns: argparse.Namespace) -> int:
-    from hilserl.onnx_export import export_actor, task_observations
-    from hilserl.policies import load_actor, run_task
+    from hilserl.core.policies import load_actor, run_task
+    from hilserl.interop.onnx import export_actor, task_observations
 
     spec = run_task(ns.run)
     out = Path(ns.out)
@@ -167,7 +173,7 @@ def cmd_export_onnx(ns: argparse.Namespace) -> int:
 
 
 def cmd_sweep(ns: argparse.Namespace) -> int:
-    from hilserl.sweep import sweep
+    from hilserl.experiment.sweep import sweep
 
     swept, values = "", None
     for f in dataclasses.fields(RunConfig):
@@ -201,9 +207,9 @@ def _raise_interrupt(signum, frame):
 
 def cmd_render(ns: argparse.Namespace) -> int:
     from hilserl import tasks
-    from hilserl.io import RunFileError
-    from hilserl.policies import load_policy, run_task
-    from hilserl.render import render_rollouts
+    from hilserl.core.io import RunFileError
+    from hilserl.core.policies import load_policy, run_task
+    from hilserl.viewing.render import render_rollouts
 
     names = [n.strip() for n in ns.policy.split(",") if n.strip()]
     if not names:
@@ -225,7 +231,7 @@ def cmd_render(ns: argparse.Namespace) -> int:
         policies = {n: load_policy(n, ns.run, seed=ns.seed, task=spec) for n in names}
         classifier = None
         if ns.classifier is not None:
-            from hilserl.classifier import load_classifier
+            from hilserl.learners.classifier import load_classifier
 
             if ns.classifier == "run" and not ns.run:
                 raise CliError("--classifier without a file needs --run DIR")
@@ -256,7 +262,7 @@ def cmd_render(ns: argparse.Namespace) -> int:
 
 def tasks_table(specs, measure: int = 0) -> str:
     """The suite as a table; with ``measure`` > 0 the calibration figures are measured anew."""
-    from hilserl.baseline import baseline
+    from hilserl.experiment.baseline import baseline
 
     head = ["task", "env id", "threshold", "success radius", "horizon", "budgets hil/scratch",
             "random final", "expert final"]  # fmt: skip

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hilserl.io import ACTOR_FORMAT, RunFileError, read_json, safe_torch_load
-from hilserl.nets import Actor
+from hilserl.core.io import ACTOR_FORMAT, RunFileError, read_json, safe_torch_load
+from hilserl.learners.nets import Actor
 
 POLICY_NAMES = ("expert", "prior", "hil", "scratch", "random")
 

@@ -14,7 +14,7 @@ import types
 import typing
 
 import hilserl  # noqa: F401  (registers the env, sets MUJOCO_GL on headless Linux)
-from hilserl.commands import (  # noqa: F401  (_config: tests and benchmarks build configs)
+from hilserl.cli.commands import (  # noqa: F401  (_config: tests and benchmarks build configs)
     CliError,
     _config,
     cmd_baseline,
@@ -255,7 +255,7 @@ def _interventions_shorthand(argv: list[str]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     from hilserl.experiment import Interrupted, NumericalFault
-    from hilserl.sweep import SweepFailed
+    from hilserl.experiment.sweep import SweepFailed
 
     # `--env mymodule:SPEC` finds modules beside the user, as `python -m` would
     if os.getcwd() not in sys.path and "" not in sys.path:

@@ -36,7 +36,7 @@ import mujoco
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from hilserl.io import atomic_path
+from hilserl.core.io import atomic_path
 from hilserl.tasks import TaskSpec, get
 
 __all__ = ["HOLD_S", "Policy", "render_rollouts"]

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 import torch
 from torch.nn import functional as F
 
-from hilserl.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
-from hilserl.optim import flat_adam
-from hilserl.replay import Batch, Replay
-from hilserl.system import autocast
+from hilserl.core.system import autocast
+from hilserl.learners.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
+from hilserl.learners.optim import flat_adam
+from hilserl.learners.replay import Batch, Replay
 
 
 @dataclass

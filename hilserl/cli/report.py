@@ -9,7 +9,7 @@ from pathlib import Path
 
 from eval.ledger import build_ledger, to_csv, to_json, to_markdown, to_terminal
 from eval.runs import find_runs, load_run
-from hilserl.io import atomic_write_bytes, atomic_write_text
+from hilserl.core.io import atomic_write_bytes, atomic_write_text
 
 
 def save_figure(fig, path: str | os.PathLike) -> Path:

@@ -1,0 +1,1 @@
+"""Plumbing every part shares: files, checks, seeding, the machine, evaluation, policies."""
