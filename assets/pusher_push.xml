@@ -14,12 +14,12 @@
   and the goal, a mocap body, is not in qpos. Its joints set armature 0: the file-wide default of
   1 would make it weigh like the arm (1 kg of reflected inertia against the arm's 1 kg m^2).
   Damping 0.5 N s/m plus 0.05 N of frictionloss as dry friction: released at 0.1 / 0.5 / 1 m/s it
-  glides about 0.2 / 1.6 / 3.8 cm (SPEC.md), so a push ends near where the fingertip stops.
+  glides about 0.2 / 1.6 / 3.8 cm, so a push ends near where the fingertip stops.
 
   Step: 0.005 s, and the env's frame_skip 4 keeps the 0.02 s control period of pusher_reach.
   Contact solref 0.01 s (the stiffest MuJoCo allows at this step, 2 * timestep): a soft contact
   lets a fingertip in by about its speed times that time constant, so at reach's 0.01 s step the
-  prototype's expert sank 3.2 mm into the puck and 1.4 mm at this one (SPEC.md). Tip-puck
+  prototype's expert sank 3.2 mm into the puck and 1.4 mm at this one. Tip-puck
   friction is the pair's default (1); the puck cannot spin (slides only), so friction just drags
   it along with a fingertip that slides across its face.
 -->

@@ -11,7 +11,8 @@ Every variant is plain ``hilserl run`` flags, run HIL-SERL-only (``--arms hil``:
 here is the online policy against the prior alone) into ``runs/ablation/<variant>/seed<S>``,
 all jobs in one process pool; finished runs are skipped, so an interrupted ablation resumes.
 Then it prints ``hilserl report --ablation`` over the variants. The recommended setting is run
-with both arms by ``hilserl sweep`` (see README), so scratch SAC gets the same stabilizers.
+with both arms by ``hilserl sweep`` (docs/studies/reach.md), so scratch SAC gets the same
+stabilizers.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from hilserl.cli import _config, build_parser
 from hilserl.config import RunConfig
 from hilserl.experiment.sweep import _prepare, plan, run_local
 
-# name -> flags, in the order of the README's table
+# name -> flags, in the order of docs/studies/reach.md's table
 VARIANTS = {
     "ref": [],  # the reference chapter's setting: plain SAC, uniform replay, UTD 1, twin critics
     "symmetric": ["--symmetric"],
@@ -47,7 +48,7 @@ VARIANTS = {
 }
 
 
-# push: leave-one-out from the recommended preset (README, "The push task")
+# push: leave-one-out from the recommended preset (docs/studies/push.md)
 PUSH_VARIANTS = {
     "rec": [],
     "no_iv": ["--no-interventions"],

@@ -1,4 +1,4 @@
-"""Predict, then run. Two exercises from SPEC.md, graded across training seeds, never on one run.
+"""Predict, then run. Two exercises, graded across training seeds, never on one run.
 
 Fill in each PREDICTION *before* running its check; the check launches the real runs (through
 ``hilserl sweep``, so finished runs are reused and an interrupted check resumes), prints what

@@ -2,7 +2,7 @@
 
 The elbow branch is a parameter, not a choice made per call: experts fix it (``elbow=+1``,
 q1 >= 0) so their actions stay smooth in the observation, which is what makes them learnable by
-behaviour cloning (SPEC.md: picking the closest branch flips exactly where episodes start).
+behaviour cloning (picking the closest branch flips exactly where episodes start).
 """
 
 from __future__ import annotations

@@ -3,8 +3,8 @@
 It reads only the observation (so it works through any gymnasium wrapper). Its elbow branch is
 **fixed** (``elbow=+1``: q1 >= 0): picking the branch closest to the current pose flips exactly
 where every episode starts (q1 near 0), which makes the expert's action discontinuous in the
-observation; on Reacher-v5 that halves what behaviour cloning recovers from 60 episodes
-(SPEC.md). With the branch fixed the only discontinuity left is the shoulder error wrapping at
+observation; on Reacher-v5 that halves what behaviour cloning recovers from 60 episodes.
+With the branch fixed the only discontinuity left is the shoulder error wrapping at
 +-pi, which few starts come near.
 """
 

@@ -143,7 +143,7 @@ def test_layout_follows_the_spec_and_no_episode_starts_solved():
     assert r_puck.min() >= pp.PUCK_MIN_RADIUS and r_puck.max() <= pp.PUCK_MAX_RADIUS
     assert r_goal.min() >= pp.GOAL_MIN_RADIUS and r_goal.max() <= pp.GOAL_MAX_RADIUS
     assert dist.min() >= pp.PUSH_MIN_DISTANCE and dist.max() <= pp.PUSH_MAX_DISTANCE
-    assert dist.mean() == pytest.approx(0.106, abs=0.005)  # SPEC.md's prototype
+    assert dist.mean() == pytest.approx(0.106, abs=0.005)  # the prototype's mean
 
 
 def test_bad_settings_and_actions_are_rejected():
@@ -320,7 +320,7 @@ def test_the_puck_collides_and_really_moves():
 
 def test_progress_cost_falls_through_the_approach_while_distance_is_flat():
     # why the intervener gets progress_cost: before the first touch the graded distance does
-    # not move at all, even under the expert (SPEC.md)
+    # not move at all, even under the expert (for 20-40 steps)
     env, expert = PusherPushEnv(), PushExpert()
     for seed in range(40, 50):
         obs, first = env.reset(seed=seed)
@@ -423,5 +423,5 @@ def test_uniform_random_rarely_succeeds():
     rng = np.random.default_rng(0)
     res = rollout(lambda obs: rng.uniform(-1, 1, (len(obs), 2)), range(8_000_000, 8_000_200))
     assert (res["distance"] < pp.SUCCESS_RADIUS).mean() <= 0.06
-    assert 0.05 < res["out_of_reach"].mean() < 0.25  # SPEC.md: 11-14 % on the prototype
+    assert 0.05 < res["out_of_reach"].mean() < 0.25  # the prototype: 11-14 %
     assert res["terminated"][res["out_of_reach"] > 0].all()  # ended as failures, not time-outs

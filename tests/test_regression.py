@@ -32,8 +32,11 @@ def test_readme_recommended_lines_match_the_task_specs():
 
     from hilserl import tasks
 
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    lines = [ln for ln in readme.splitlines() if ln.startswith("Recommended (")]
+    # the lines live on the task pages (docs/tasks/<task>.md); read the README and every page
+    root = Path(__file__).resolve().parents[1]
+    pages = [root / "README.md", *sorted((root / "docs").rglob("*.md"))]
+    text = "\n".join(p.read_text() for p in pages)
+    lines = [ln for ln in text.splitlines() if ln.startswith("Recommended (")]
     found = {}
     for ln in lines:
         name = re.match(r"Recommended \(([^)]+)\)", ln).group(1)

@@ -130,7 +130,7 @@ def test_rejects_odd_sizes(tmp_path):
 
 
 def test_the_readmes_osmesa_fallback_renders(tmp_path):
-    """`MUJOCO_GL=osmesa`, the README's fallback where EGL is missing (.ci/run installs it)."""
+    """`MUJOCO_GL=osmesa`, docs/videos.md's fallback where EGL is missing (.ci/run installs it)."""
     import ctypes.util
     import os
     import sys

@@ -20,7 +20,7 @@ so runs with different reward types can be compared on one scale.
 ``info["distance"]`` is the puck-goal distance, the graded metric. ``info["progress_cost"] =
 |puck - goal| + 0.5 |fingertip - puck|`` (the dense reward's first two terms, negated) is the
 progress signal for an intervener: the puck-goal distance alone stays flat through the whole
-approach (20-40 steps, even under the expert), so a stall rule on it misfires (SPEC.md).
+approach (20-40 steps, even under the expert), so a stall rule on it misfires.
 
 Episodes: gymnasium's ``TimeLimit`` (registered with ``max_episode_steps = 100``, 2 s) truncates.
 The env terminates only (a) on success, when ``terminate_on_success`` (HIL-SERL's choice), and
@@ -54,7 +54,7 @@ ENV_ID = "hilserl/PusherPush-v0"
 TIMESTEP = 0.005  # MuJoCo integrator step (s), from the MJCF: 1.4 mm worst expert penetration
 FRAME_SKIP = 4  # physics steps per control step
 CONTROL_DT = TIMESTEP * FRAME_SKIP  # 0.02 s, as pusher_reach
-# the expert's median time to success is 50 steps; at 50 steps it succeeds only 53-65 % (SPEC.md)
+# the expert's median time to success is 50 steps; at 50 steps it succeeds only 53-65 %
 MAX_EPISODE_STEPS = 100
 SUCCESS_RADIUS = 0.05  # the field's standard (FetchPush, panda-gym, Meta-World push)
 REWARD_TYPES = ("dense", "sparse")
