@@ -24,9 +24,9 @@ import torch
 from hilserl.config import RunConfig
 from hilserl.core.system import tune_malloc
 from hilserl.experiment import Dims, make_nets, make_replay, sac_config, torch_gen
-from hilserl.learners.awac import critic_loss, td_target
 from hilserl.learners.nets import polyak_
 from hilserl.learners.sac import SAC, sac_actor_loss
+from hilserl.learners.td import critic_loss, td_target
 
 try:
     from hilserl.core.system import autocast

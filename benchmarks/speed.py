@@ -15,7 +15,6 @@ here asserts a speed.
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import statistics
 import sys
@@ -33,15 +32,14 @@ from hilserl.core.system import tune_malloc
 from hilserl.experiment import (
     Dims,
     collect_corrections,
+    make_arm,
     make_nets,
     make_replay,
-    sac_config,
     torch_gen,
     train_arm,
 )
 from hilserl.experiment.hooks import Hooks
 from hilserl.learners.awac import AWACConfig, train_prior
-from hilserl.learners.sac import SAC
 from hilserl.tasks.pusher_reach import SPEC, PusherReachEnv
 
 DIMS = Dims.of(SPEC)
@@ -74,9 +72,6 @@ def ours_train_steps_per_s(
         utd=utd,
         **({"precision": precision} if precision != "fp32" else {}),  # older checkouts: fp32 only
     ).resolved(SPEC)
-    actor, critic = make_nets(cfg, DIMS, "bench")
-    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench", "cpu"))
-    replay = make_replay(cfg, DIMS, "bench", None, cfg.scratch_steps)
     ev = Evaluator(SPEC, [seed_sets(cfg)["validation"].start])
     stamps = {}
 
@@ -86,6 +81,8 @@ def ours_train_steps_per_s(
 
     with tempfile.TemporaryDirectory() as d:
         hooks = Clock(cfg, Path(d))
+        arm = make_arm("scratch", cfg, SPEC, DIMS, state_path=Path(d) / "s.pt")
+        sac = arm.sac
         # time from the first learning step on: the warm-up is random actions, no updates
         orig = sac.update
         first = {}
@@ -95,8 +92,7 @@ def ours_train_steps_per_s(
             return orig(*a, **k)
 
         sac.update = timed_update
-        path = Path(d) / "s.pt"
-        train_arm("scratch", cfg, SPEC, sac, replay, ev, cfg.scratch_steps, warm, path, hooks)
+        train_arm(arm, ev, hooks)
     return steps / (stamps[cfg.scratch_steps] - first["t"])
 
 

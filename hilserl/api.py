@@ -13,7 +13,6 @@ for what is wrong. A module-level ``SPEC = make_task(...)`` also serves the CLI,
 
 from __future__ import annotations
 
-import dataclasses
 import inspect
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -137,13 +136,19 @@ def _check_env(spec: TaskSpec, env: gym.Env) -> None:
             raise ValueError(f"{spec.env_id}: the {what} read from a step's info is {value}")
 
 
-def run(task: TaskSpec, out: str | Path, seed: int = 0, **flags) -> dict:
-    """The whole pipeline on ``task`` into ``out``; the metrics. ``flags``: RunConfig's fields."""
-    from hilserl.config import RunConfig
+def run(task: TaskSpec | str, out: str | Path, seed: int = 0, config: str | None = None,
+        **flags) -> dict:  # fmt: skip
+    """The whole pipeline on ``task`` (a TaskSpec, or a suite task's name or id) into ``out``;
+    the metrics. ``flags``: RunConfig's fields, over ``config`` (a TOML file, as ``hilserl run
+    --config``). The settings resolve as the CLI's do (the task's preset included), so
+    ``run("pusher_push", "runs/p")`` is the experiment ``hilserl run --env pusher_push`` runs."""
+    from hilserl import tasks
     from hilserl.experiment import run as run_experiment
+    from hilserl.presets import config_from
 
-    known = {f.name for f in dataclasses.fields(RunConfig)} - {"env_id", "out", "seed"}
-    if unknown := sorted(set(flags) - known):
-        raise ValueError(f"unknown run flag(s): {', '.join(unknown)} (RunConfig's fields only)")
-    cfg = RunConfig(env_id=task.env_id, out=str(out), seed=seed, **flags)
-    return run_experiment(cfg, task=task)
+    spec = tasks.get(task)
+    if unknown := sorted({"env_id", "out", "seed"} & set(flags)):
+        raise ValueError(f"give {', '.join(unknown)} as run()'s own arguments, not as flags")
+    env_id = task if isinstance(task, str) else spec.env_id  # as given, as --env keeps it
+    cfg = config_from(config, **flags, env_id=env_id, out=str(out), seed=seed)
+    return run_experiment(cfg, task=spec)

@@ -9,10 +9,11 @@ import torch
 from torch.distributions import Normal, TransformedDistribution
 from torch.distributions.transforms import TanhTransform
 
-from hilserl.learners.awac import awac_actor_loss, critic_loss, td_target
+from hilserl.learners.awac import awac_actor_loss
 from hilserl.learners.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
 from hilserl.learners.replay import Batch, Replay
 from hilserl.learners.sac import SAC, SACConfig, bc_loss
+from hilserl.learners.td import critic_loss, td_target
 
 
 def gen(seed=0):

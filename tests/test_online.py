@@ -13,18 +13,15 @@ from hilserl.experiment import (
     Dims,
     Intervener,
     collect_corrections,
+    make_arm,
     make_nets,
-    make_replay,
-    sac_config,
-    torch_gen,
     train_arm,
 )
 from hilserl.experiment.hooks import Hooks
-from hilserl.learners.sac import SAC
 
 
 def test_intervener_rule():
-    iv = Intervener(patience=3, steps=2, min_dist=0.03)
+    iv = Intervener(patience=3, steps=2, min_metric=0.03)
     for d in (0.2, 0.15, 0.15, 0.15):  # improves, then stalls 2 steps: not yet
         assert not iv.should_intervene()
         iv.observe(d, d, was_expert=False)
@@ -40,7 +37,7 @@ def test_intervener_rule():
 
 def test_intervener_reads_progress_not_the_metric():
     # push: the graded distance is flat through the approach while progress improves
-    iv = Intervener(patience=3, steps=2, min_dist=0.03)
+    iv = Intervener(patience=3, steps=2, min_metric=0.03)
     for k in range(10):
         iv.observe(0.3 - 0.01 * k, 0.1, was_expert=False)
     assert not iv.should_intervene()
@@ -66,21 +63,11 @@ def test_interventions_go_to_both_buffers_and_count_as_online_samples(tmp_path):
     corr = collect_corrections(spec, seed_sets(cfg)["corrections"])
     n_corr = corr["obs"].shape[0]
     actor, critic = make_nets(cfg, dims, "t")
-    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "t", "cpu"))
-    replay = make_replay(cfg, dims, "hil", corr, cfg.hil_steps, extra_corr=cfg.hil_steps)
+    prior = (actor, critic, copy.deepcopy(critic))
+    arm = make_arm("hil", cfg, spec, dims, prior, corr, state_path=tmp_path / "s.pt")
+    replay = arm.replay
     ev = Evaluator(spec, seed_sets(cfg)["validation"])
-    res = train_arm(
-        "hil",
-        cfg,
-        spec,
-        sac,
-        replay,
-        ev,
-        cfg.hil_steps,
-        0,
-        Path(tmp_path) / "s.pt",
-        Hooks(cfg, Path(tmp_path)),
-    )
+    res = train_arm(arm, ev, Hooks(cfg, Path(tmp_path)))
     assert res.interventions > 0  # an untrained actor stalls: the expert steps in
     assert replay.n_online == cfg.hil_steps  # every env step, expert or policy, is online data
     assert replay.n_corr == n_corr + res.interventions  # and expert steps are corrections too

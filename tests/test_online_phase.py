@@ -1,6 +1,7 @@
 """The online phase's options (issue: the online phase on push): AWAC's log-likelihood form, the
 entropy-consistent prior, the scratch arm's own setting, per-task presets, ledgers of one arm."""
 
+import dataclasses
 import json
 
 import pytest
@@ -88,28 +89,49 @@ def test_scratch_arm_has_its_own_setting():
 
 
 def _parse(*argv):
-    parser = cli.build_parser()
-    return cli.apply_preset(parser, list(argv), parser.parse_args(list(argv)))
+    """A config as `hilserl run ARGV` resolves it (the CLI and the API share resolved())."""
+    from hilserl.cli.commands import _config
+
+    ns = cli.build_parser().parse_args(list(argv))
+    return _config(RunConfig, ns).resolved()
 
 
 def test_push_runs_its_recommended_preset_and_given_flags_win():
     spec = tasks.get("pusher_push")
     assert spec.default_preset == "recommended" and spec.recommended
-    ns = _parse("run", "--env", "hilserl/PusherPush-v0")
-    assert ns.preset == "recommended"
-    expect = _parse("run", "--preset", "reference", *spec.recommended)
-    for f in ("utd", "gamma", "symmetric", "layer_norm", "interventions", "actor_objective"):
-        assert getattr(ns, f) == getattr(expect, f), f
-    # a flag given on the command line wins over the preset's
+    cfg = _parse("run", "--env", "hilserl/PusherPush-v0")
+    assert cfg.preset == "recommended"
+    for f, v in spec.recommended.items():
+        assert getattr(cfg, f) == v, f
+    # the same through the Python API: a plain RunConfig resolves to the same run
+    api = RunConfig(env_id="hilserl/PusherPush-v0").resolved()
+    assert dataclasses.asdict(api) == dataclasses.asdict(cfg)
+    # a flag given on the command line (or a field given in Python) wins over the preset's
     assert _parse("run", "--env", "pusher_push", "--utd", "1").utd == 1
     assert _parse("run", "--env", "pusher_push", "--no-interventions").interventions is False
-    # reference: the flag defaults, whatever the task recommends
+    assert RunConfig(env_id="pusher_push", utd=1).resolved().utd == 1
+    # reference: the reference values, whatever the task recommends
     ref = _parse("run", "--env", "pusher_push", "--preset", "reference")
-    assert ref.preset == "reference" and ref.utd == RunConfig().utd
+    assert ref.preset == "reference" and ref.utd == 1 and ref.gamma == 0.99
     # reach keeps reproducing the reference chapter by default
     assert _parse("run").preset == "reference" and _parse("run").utd == 1
-    # sweeps take the preset too
-    assert _parse("sweep", "--env", "pusher_push").utd == [expect.utd]
+
+
+def test_the_preset_flags_reproduce_the_preset():
+    """The docs' `hilserl run --env push ...flags` line gives the preset exactly."""
+    from hilserl.presets import preset_flags
+
+    spec = tasks.get("pusher_push")
+    given = _parse("run", "--env", "pusher_push", "--preset", "reference", *preset_flags(spec))
+    assert dataclasses.asdict(given) | {"preset": ""} == dataclasses.asdict(
+        _parse("run", "--env", "pusher_push")
+    ) | {"preset": ""}
+
+
+def test_a_preset_may_set_only_learner_fields():
+    spec = tasks.get("pusher_push").with_(recommended={"seed": 3})
+    with pytest.raises(ValueError, match="cannot set"):
+        RunConfig(env_id="pusher_push").resolved(spec)
 
 
 def test_bad_preset_is_one_line(hilserl_cmd, tmp_path):
@@ -167,3 +189,19 @@ def test_intervention_rate_falls_is_read_from_the_curve():
     run = {"curves": {"hil": {"steps": [0, 100, 200, 300], "interventions": [0, 40, 60, 70]}}}
     assert _iv_rates(run) == (0.4, 0.1)
     assert _iv_rates({"curves": {"hil": {"steps": [0, 100], "interventions": [0, 0]}}}) is None
+
+
+def test_a_run_folder_from_before_the_config_groups_keeps_its_fingerprint():
+    """config.json written before the config was grouped (flat, with --minari-root and
+    --intervene-min-dist): it loads, and hashes to the fingerprint its state files carry (the
+    value below is what the code of that time computed), so it still resumes and counts as
+    finished."""
+    from pathlib import Path
+
+    from hilserl.experiment.snapshot import config_diff, config_from_json, fingerprint
+
+    old = json.loads((Path(__file__).parent / "data" / "config_before_groups.json").read_text())
+    cfg = config_from_json(old)
+    assert cfg.intervene_min_metric == old["intervene_min_dist"]
+    assert fingerprint(cfg.resolved()) == "0e889eac479adc92"
+    assert config_diff(old, cfg.resolved()) == []

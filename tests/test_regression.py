@@ -27,10 +27,12 @@ def test_awac_prior_clears_the_threshold_with_zero_online_samples():
 
 
 def test_readme_recommended_lines_match_the_task_specs():
+    """The docs' `Recommended (task): hilserl run ...` lines give each task's typed preset."""
     import re
     from pathlib import Path
 
     from hilserl import tasks
+    from hilserl.presets import preset_flags
 
     # the lines live on the task pages (docs/tasks/<task>.md); read the README and every page
     root = Path(__file__).resolve().parents[1]
@@ -45,7 +47,7 @@ def test_readme_recommended_lines_match_the_task_specs():
         if spec.recommended:
             cmd = found[spec.name]
             assert cmd[:4] == ["hilserl", "run", "--env", spec.env_id]
-            assert cmd[4:] == list(spec.recommended)
+            assert cmd[4:] == preset_flags(spec)
 
 
 def test_recommended_setting_never_collapses_on_seed_0(tmp_path):

@@ -27,7 +27,8 @@ from hilserl.cli.commands import (  # noqa: F401  (_config: tests and benchmarks
     cmd_sweep,
     cmd_tasks,
 )
-from hilserl.config import PRESETS, BaselineConfig, RunConfig
+from hilserl.config import BaselineConfig, RunConfig
+from hilserl.core.checks import literal_choices
 
 EXIT_USAGE, EXIT_INTERRUPTED = 2, 130
 
@@ -47,46 +48,59 @@ def _finite_float(text: str) -> float:
     return v
 
 
+def _add_field(p, f, kind, multi: bool) -> None:
+    """One ``--flag-name`` for a dataclass field, typed from its annotation."""
+    flag = "--" + f.name.replace("_", "-")
+    optional = typing.get_origin(kind) in (typing.Union, types.UnionType) and type(None) in (
+        typing.get_args(kind)
+    )
+    choices = literal_choices(kind)
+    if optional:
+        kind = next(a for a in typing.get_args(kind) if a is not type(None))
+    if choices is not None:
+        kind = type(choices[0])
+    default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+    help_ = f.metadata.get("help", "")
+    if "reference" in f.metadata:
+        r = f.metadata["reference"]
+        shown = " ".join(map(str, r)) if isinstance(r, list) else r
+        help_ += f" (reference: {shown}; default: the task's preset)"
+    elif default not in (None, [], ""):
+        shown = " ".join(map(str, default)) if isinstance(default, list) else default
+        help_ += f" (default: {shown})"
+    flags = (flag, *f.metadata.get("aliases", ()))
+    if kind is bool:
+        p.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_)
+    elif kind is list:
+        p.add_argument(flag, nargs=f.metadata.get("nargs", "+"), type=f.metadata.get("type", str),
+                       default=default, help=help_)  # fmt: skip
+    else:
+        p.add_argument(
+            *flags, dest=f.name, type=_finite_float if kind is float else kind, default=default,
+            nargs="+" if multi and f.metadata.get("sweep", True) else None,
+            choices=choices, help=help_,
+        )  # fmt: skip
+
+
 def add_dataclass_args(
     p: argparse.ArgumentParser, cls, skip: tuple[str, ...] = (), multi: bool = False
 ) -> None:
-    """One ``--flag-name`` per dataclass field, typed from its annotation, help from metadata.
-    With ``multi`` every non-boolean flag takes one or more values (a sweep's swept flag)."""
+    """One ``--flag-name`` per dataclass field (help from its metadata), in ``--help`` groups
+    for ``RunConfig`` (one per config group). With ``multi`` every non-boolean flag takes one or
+    more values (a sweep's swept flag)."""
+    from hilserl.config import GROUPS, group_of
+
     hints = typing.get_type_hints(cls)
+    sections = {}
+    if cls is RunConfig:
+        sections = {
+            g: p.add_argument_group(g, c.__doc__.partition(": ")[2]) for g, c in GROUPS.items()
+        }
     for f in dataclasses.fields(cls):
-        if f.name in skip:
+        if f.name in skip or not f.metadata.get("cli", True):
             continue
-        flag = "--" + f.name.replace("_", "-")
-        kind = hints[f.name]
-        optional = typing.get_origin(kind) in (typing.Union, types.UnionType) and type(None) in (
-            typing.get_args(kind)
-        )
-        if optional:
-            kind = next(a for a in typing.get_args(kind) if a is not type(None))
-        default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
-        help_ = f.metadata.get("help", "")
-        flags = (flag, *f.metadata.get("aliases", ()))
-        if kind is bool:
-            p.add_argument(flag, action=argparse.BooleanOptionalAction, default=default, help=help_)
-        elif kind is list:
-            p.add_argument(
-                flag,
-                nargs=f.metadata.get("nargs", "+"),
-                type=f.metadata.get("type", str),
-                default=default,
-                help=f"{help_} (default: {' '.join(map(str, default))})",
-            )
-        else:
-            conv = _finite_float if kind is float else kind
-            shown = "" if default is None else f" (default: {default})"
-            p.add_argument(
-                *flags,
-                dest=f.name,
-                type=conv,
-                default=default,
-                nargs="+" if multi and f.metadata.get("sweep", True) else None,
-                help=f"{help_}{shown}",
-            )
+        where = sections.get(group_of(f.name), p)
+        _add_field(where, f, hints[f.name], multi)
 
 
 # ---- parser ------------------------------------------------------------------------------------
@@ -95,14 +109,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"hilserl {hilserl.__version__}")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
 
+    for add in (
+        _run_parser,
+        _baseline_parser,
+        _report_parser,
+        _grade_parser,
+        _export_parser,
+        _sweep_parser,
+        _render_parser,
+        _export_corrections_parser,
+        _tasks_parser,
+    ):
+        add(sub)
+    return p
+
+
+def _config_flag(p) -> None:
+    p.add_argument(
+        "--config", default="", metavar="FILE.toml",
+        help="a research variant's settings (fields at top level or in [group] tables); "
+        "flags given beside it win",
+    )  # fmt: skip
+
+
+def _run_parser(sub) -> None:
     r = sub.add_parser(
         "run",
         help="the experiment: corrections, AWAC prior, HIL-SERL vs scratch",
         description=RunConfig.__doc__,
     )
+    _config_flag(r)
     add_dataclass_args(r, RunConfig)
     r.set_defaults(fn=cmd_run)
 
+
+def _baseline_parser(sub) -> None:
     b = sub.add_parser(
         "baseline",
         help="calibration figures of the random or expert policy",
@@ -111,6 +152,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_dataclass_args(b, BaselineConfig)
     b.set_defaults(fn=cmd_baseline)
 
+
+def _report_parser(sub) -> None:
     rep = sub.add_parser("report", help="ledgers and figures from finished run directories")
     rep.add_argument("dirs", nargs="*", help="run directories, or folders holding them")
     rep.add_argument("--out", default="", help="report folder (default DIR/report)")
@@ -125,6 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rep.set_defaults(fn=cmd_report)
 
+
+def _grade_parser(sub) -> None:
     g = sub.add_parser(
         "grade",
         help="any policy on a task's held-out test seeds: success with its Wilson CI",
@@ -145,6 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--leaderboard", default="", metavar="FILE", help="append it here (JSONL)")
     g.set_defaults(fn=cmd_grade)
 
+
+def _export_parser(sub) -> None:
     x = sub.add_parser(
         "export", help="a run's actor as an ONNX graph (pip install 'hilserl[onnx]')"
     )
@@ -155,6 +202,8 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--force", action="store_true", help="overwrite --out")
     x.set_defaults(fn=cmd_export_onnx)
 
+
+def _sweep_parser(sub) -> None:
     s = sub.add_parser(
         "sweep",
         help="`hilserl run` over seeds (and one swept flag), then report",
@@ -174,9 +223,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="ray.init(address=...): omit for a local Ray, 'auto' for a cluster",
     )
-    add_dataclass_args(s, RunConfig, skip=("seed", "swept", "resume", "video"), multi=True)
+    _config_flag(s)
+    add_dataclass_args(s, RunConfig, skip=("seed", "resume", "video"), multi=True)
     s.set_defaults(fn=cmd_sweep)
 
+
+def _render_parser(sub) -> None:
     v = sub.add_parser("render", help="offscreen rollouts to an H.264 MP4")
     v.add_argument("--run", default=None, help="finished run directory (for prior, hil, scratch)")
     v.add_argument("--env", default="", help="task (default: the run's, else pusher_reach)")
@@ -202,6 +254,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.set_defaults(fn=cmd_render)
 
+
+def _export_corrections_parser(sub) -> None:
     e = sub.add_parser(
         "export-corrections",
         help="a run's corrections as a Minari dataset (pip install 'hilserl[minari]')",
@@ -213,6 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--root", default="", help="datasets folder (default RUN/minari)")
     e.set_defaults(fn=cmd_export)
 
+
+def _tasks_parser(sub) -> None:
     t = sub.add_parser("tasks", help="the suite: each task's threshold, radius, horizon, figures")
     t.add_argument(
         "--measure",
@@ -222,24 +278,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="also roll out random and expert on N fresh seeds of each task and print them",
     )
     t.set_defaults(fn=cmd_tasks)
-    return p
 
 
-def apply_preset(parser, argv: list[str], ns: argparse.Namespace) -> argparse.Namespace:
-    """``run``/``sweep``: the task's preset (``--preset``, else the task's ``default_preset``).
-    ``recommended`` parses the task's recommended flags *before* the given ones, so any flag
-    given explicitly wins; ``reference`` is the flag defaults. The namespace records which."""
-    from hilserl import tasks
+def with_config_file(parser, argv: list[str], ns: argparse.Namespace) -> argparse.Namespace:
+    """``run``/``sweep --config FILE.toml``: the file's values become the flag defaults, and the
+    command line is parsed again, so a flag given beside the file wins."""
+    if not getattr(ns, "config", ""):
+        return ns
+    from hilserl.presets import load_toml
 
-    env = ns.env_id[0] if isinstance(ns.env_id, list) else ns.env_id
-    spec = tasks.get(env)
-    preset = ns.preset or spec.default_preset
-    if preset not in PRESETS:
-        raise CliError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
-    if preset == "recommended" and spec.recommended:
-        ns = parser.parse_args([argv[0], *spec.recommended, *argv[1:]])
-    ns.preset = preset
-    return ns
+    values = load_toml(ns.config)
+    sub = parser._subparsers._group_actions[0].choices[ns.cmd]
+    if ns.cmd == "sweep":  # a sweep's flags hold lists of values
+        multi = {a.dest for a in sub._actions if a.nargs == "+"}
+        values = {
+            k: [v] if k in multi and not isinstance(v, list) else v for k, v in values.items()
+        }
+    sub.set_defaults(**values)
+    return parser.parse_args(argv)
 
 
 def _interventions_shorthand(argv: list[str]) -> list[str]:
@@ -265,8 +321,7 @@ def main(argv: list[str] | None = None) -> int:
     ns = parser.parse_args(argv)
     prog = f"hilserl {ns.cmd}"
     try:
-        if ns.cmd in ("run", "sweep"):
-            ns = apply_preset(parser, argv, ns)
+        ns = with_config_file(parser, argv, ns)
         return ns.fn(ns)
     except Interrupted as e:
         print(f"{prog}: {e}", file=sys.stderr)

@@ -5,7 +5,30 @@ from __future__ import annotations
 
 import dataclasses
 
-ACTIVATIONS = ("relu", "tanh", "elu", "gelu", "silu")
+
+def literal_choices(kind) -> tuple | None:
+    """The values of a ``Literal[...]`` annotation (also inside ``Literal[...] | None``)."""
+    import typing
+
+    if typing.get_origin(kind) is typing.Literal:
+        return typing.get_args(kind)
+    for arg in typing.get_args(kind):
+        if typing.get_origin(arg) is typing.Literal:
+            return typing.get_args(arg)
+    return None
+
+
+def check_choices(cfg) -> None:
+    """Every ``Literal`` field holds one of its values: one ValueError line naming the flag."""
+    import typing
+
+    hints = typing.get_type_hints(type(cfg))
+    for f in dataclasses.fields(cfg):
+        choices = literal_choices(hints[f.name])
+        v = getattr(cfg, f.name)
+        if choices is not None and v is not None and v not in choices:
+            shown = ", ".join(repr(c) if c == "" else str(c) for c in choices)
+            raise ValueError(f"--{f.name.replace('_', '-')} must be one of {shown}, got {v!r}")
 
 
 def check_device(device: str) -> None:

@@ -94,3 +94,29 @@ def read_json(path: str | os.PathLike) -> dict:
     if not isinstance(obj, dict):
         raise RunFileError(f"{path} does not hold a JSON object")
     return obj
+
+
+def load_module(path, fmt: str, what: str, build, check=None):
+    """One checkpoint loader for every saved network (actors, success classifiers): the file's
+    ``format`` must be ``fmt``; ``check(ck)`` refuses a mismatch with the caller's task; the
+    module ``build(ck)`` makes must take the saved weights, and they must be finite. Each failure
+    is one ``RunFileError`` line naming the file. Returns ``(module in eval mode, checkpoint)``."""
+    import torch
+
+    ck = safe_torch_load(path)
+    if not isinstance(ck, dict) or ck.get("format") != fmt:
+        raise RunFileError(f"{path} is not a hilserl {what}")
+    if check is not None:
+        check(ck)
+    try:
+        module = build(ck)
+        module.load_state_dict(ck["state_dict"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        msg = str(e).splitlines()[0][:160] if str(e) else type(e).__name__
+        raise RunFileError(
+            f"{path}: weights do not match the recorded architecture ({msg})"
+        ) from None
+    for name, t in module.state_dict().items():
+        if not torch.isfinite(t).all():
+            raise RunFileError(f"{path}: non-finite values in {name}")
+    return module.eval(), ck

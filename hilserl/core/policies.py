@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hilserl.core.io import ACTOR_FORMAT, RunFileError, read_json, safe_torch_load
+from hilserl.core.io import ACTOR_FORMAT, RunFileError, load_module, read_json
 from hilserl.learners.nets import Actor
 
 POLICY_NAMES = ("expert", "prior", "hil", "scratch", "random")
@@ -60,26 +60,20 @@ def load_actor(
     path: str | Path, expect_env_id: str | None = None, expect_dims: tuple | None = None
 ) -> Actor:
     """Rebuild an actor from ``actor_checkpoint`` output, refusing foreign or mismatched files."""
-    ck = safe_torch_load(path)
-    if not isinstance(ck, dict) or ck.get("format") != ACTOR_FORMAT:
-        raise RunFileError(f"{path} is not a hilserl actor checkpoint")
-    if expect_env_id is not None and ck.get("env_id") != expect_env_id:
-        raise RunFileError(f"{path} was trained on {ck.get('env_id')!r}, not {expect_env_id!r}")
-    dims = ck.get("obs_dim"), ck.get("act_dim")
-    if expect_dims is not None and dims != tuple(expect_dims):
-        raise RunFileError(f"{path} has obs/act dims {dims[0]}/{dims[1]}, the task {expect_dims}")
-    try:
-        actor = Actor(int(dims[0]), int(dims[1]), tuple(ck["hidden"]), ck["activation"])
-        actor.load_state_dict(ck["state_dict"])
-    except (KeyError, TypeError, ValueError, RuntimeError) as e:
-        msg = str(e).splitlines()[0][:160]
-        raise RunFileError(
-            f"{path}: weights do not match the recorded architecture ({msg})"
-        ) from None
-    for name, t in actor.state_dict().items():
-        if not torch.isfinite(t).all():
-            raise RunFileError(f"{path}: non-finite values in {name}")
-    return actor.eval()
+
+    def check(ck: dict) -> None:
+        if expect_env_id is not None and ck.get("env_id") != expect_env_id:
+            raise RunFileError(f"{path} was trained on {ck.get('env_id')!r}, not {expect_env_id!r}")
+        dims = ck.get("obs_dim"), ck.get("act_dim")
+        if expect_dims is not None and dims != tuple(expect_dims):
+            raise RunFileError(
+                f"{path} has obs/act dims {dims[0]}/{dims[1]}, the task {expect_dims}"
+            )
+
+    def build(ck: dict) -> Actor:
+        return Actor(int(ck["obs_dim"]), int(ck["act_dim"]), tuple(ck["hidden"]), ck["activation"])
+
+    return load_module(path, ACTOR_FORMAT, "actor checkpoint", build, check)[0]
 
 
 def run_task(run_dir: str | Path):

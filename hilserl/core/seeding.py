@@ -40,9 +40,14 @@ def seed_sets(cfg) -> dict[str, range]:
         "corrections": range(corr0, corr0 + cfg.corr_episodes),
         "training": range(TRAIN_SEED_BASE + cfg.seed, TRAIN_SEED_BASE + cfg.seed + 1),
         "validation": range(cfg.eval_seed_start, cfg.eval_seed_start + cfg.eval_episodes),
-        "test": range(cfg.test_seed_start, cfg.test_seed_start + cfg.eval_episodes),
+        "test": range(cfg.test_seed_start, cfg.test_seed_start + _test_episodes(cfg)),
         "labelling": range(label0, label0 + 2 * cfg.corr_episodes),
     }
+
+
+def _test_episodes(cfg) -> int:
+    n = getattr(cfg, "test_episodes", None)  # a config from before the field: as validation
+    return cfg.eval_episodes if n is None else n
 
 
 def check_seed_sets(cfg) -> None:

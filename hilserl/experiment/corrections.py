@@ -62,5 +62,5 @@ def corrections_for(cfg, spec: TaskSpec, seeds) -> dict:
         return collect_corrections(spec, seeds["corrections"], cfg.success_radius)
     from hilserl.interop.minari import load_corrections
 
-    root = cfg.minari_root or None
+    root = None  # MINARI_DATASETS_PATH, else Minari's default folder
     return load_corrections(cfg.corrections_from, spec, cfg.corr_episodes, root)

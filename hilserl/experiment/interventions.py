@@ -8,18 +8,45 @@ expert, so a stall rule on it would misfire.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from enum import IntEnum
+from typing import Any, Protocol
+
+
+class Mark(IntEnum):
+    """What an operator's key says of the episode (a script never marks one)."""
+
+    NONE = 0
+    SUCCESS = 1  # it ends there, terminated; on a sparse task with reward 1
+    FAILURE = 2  # it ends there, terminated
+    RESET = 3  # it is cut there, truncated
+
+
+class Intervening(Protocol):
+    """What the online loop asks of whoever may take over: the scripted stand-in, a person in a
+    live window (``hilserl.viewing.human``), or nobody (``NoIntervener``)."""
+
+    closed: bool  # a live operator closed the window: the run stops, keeping what it has
+
+    def reset(self) -> None: ...
+    def should_intervene(self) -> bool: ...
+    def act(self, obs) -> Any: ...
+    def observe(self, progress: float, metric: float, was_expert: bool) -> None: ...
+    def mark(self) -> Mark: ...
+    def hud(self, **status) -> None: ...
+    def close(self) -> None: ...
+    def state(self) -> dict: ...
+    def load(self, s: dict) -> None: ...
 
 
 @dataclass
 class Intervener:
     """When the policy has not improved the progress signal for ``patience`` consecutive steps
-    (and the metric is not already within ``min_dist``), the expert drives for ``steps`` steps,
+    (and the metric is not already below ``min_metric``), the expert drives for ``steps`` steps,
     then hands back. State resets at every episode start."""
 
     patience: int
     steps: int
-    min_dist: float
+    min_metric: float
     best: float = float("inf")
     stall: int = 0
     left: int = 0
@@ -40,14 +67,14 @@ class Intervener:
             self.best, self.stall = progress, 0
         elif not was_expert:
             self.stall += 1
-        if self.stall >= self.patience and metric > self.min_dist:
+        if self.stall >= self.patience and metric > self.min_metric:
             self.left, self.stall = self.steps, 0
 
     def act(self, obs):
         return self.expert.act(obs)
 
-    def mark(self) -> int:
-        return 0  # a script never marks an episode (see hilserl.viewing.human)
+    def mark(self) -> Mark:
+        return Mark.NONE  # a script never marks an episode (see hilserl.viewing.human)
 
     def hud(self, **status) -> None:
         pass
@@ -62,12 +89,25 @@ class Intervener:
         self.best, self.stall, self.left = float(s["best"]), int(s["stall"]), int(s["left"])
 
 
-def make_intervener(cfg, spec, env):
-    """The run's intervener: the scripted stand-in (the task's expert behind the stall rule), or
-    a person (``--intervener human``: a live window, or ``--human-replay RUN``'s recording)."""
+class NoIntervener(Intervener):
+    """Nobody takes over (the scratch arm, or HIL-SERL without --interventions)."""
+
+    def __init__(self):
+        super().__init__(patience=1, steps=0, min_metric=float("inf"))
+
+    def should_intervene(self) -> bool:
+        return False
+
+
+def make_intervener(cfg, spec, env) -> Intervening:
+    """The run's intervener: nobody (``--no-interventions``), the scripted stand-in (the task's
+    expert behind the stall rule), or a person (``--intervener human``: a live window, or
+    ``--human-replay RUN``'s recording). ``cfg``: the interventions group (and ``out``)."""
+    if not cfg.interventions:
+        return NoIntervener()
     if cfg.intervener != "human":
         expert = spec.make_expert()
-        return Intervener(cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_dist,
+        return Intervener(cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_metric,
                           expert=expert)  # fmt: skip
     from pathlib import Path
 

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from eval.stats import newcombe_diff_interval, steps_to_threshold
+from hilserl.config import ARMS
 from hilserl.core.evaluate import EvalResult
-
-ARMS = ("hil", "scratch")
+from hilserl.experiment.arms import KINDS, arm_config
 
 
 def eval_dict(r: EvalResult) -> dict:
@@ -15,7 +15,7 @@ def eval_dict(r: EvalResult) -> dict:
 def arm_settings(cfg, arm: str) -> str:
     """What an arm actually ran with, in words: the ledger prints it, so no reader has to guess
     which stabilizers each arm had (scratch has no corrections: no symmetric sampling, no BC)."""
-    c = cfg.scratch_config() if arm == "scratch" else cfg
+    c = arm_config(cfg, arm)
     parts = [f"UTD {c.utd}", f"gamma {c.gamma:g}", f"E={c.n_critics}"]
     if c.target_subset:
         parts.append(f"target subset {c.target_subset}")
@@ -23,7 +23,7 @@ def arm_settings(cfg, arm: str) -> str:
         parts.append("LayerNorm")
     parts.append(f"auto-alpha from {c.alpha:g}" if c.auto_alpha else f"alpha {c.alpha:g}")
     parts.append(f"log-std init {c.log_std_init:g}")
-    if arm == "hil":
+    if KINDS[arm].primed:
         parts.append("prior (" + ("entropy-consistent " if c.prior_entropy else "")
                      + f"AWAC {c.awac_loss}) + corrections in replay")  # fmt: skip
         if c.symmetric:

@@ -18,25 +18,24 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from hilserl.config import RunConfig
+from hilserl.config import ARMS, RunConfig
 from hilserl.core.evaluate import EvalResult, Evaluator
 from hilserl.core.io import atomic_torch_save, atomic_write_json, safe_torch_load
 from hilserl.core.policies import RandomPolicy, TorchPolicy, actor_checkpoint
-from hilserl.core.seeding import seed_sets, stream_seed, torch_gen
+from hilserl.core.seeding import seed_sets, stream_seed
 from hilserl.core.system import bf16_native, resolve_precision, tune_malloc, worker_init
+from hilserl.experiment.arms import KINDS, arm_config, make_arm
 from hilserl.experiment.build import (
     Dims,
     build_prior,
     check_memory,
     make_nets,
-    make_replay,
-    sac_config,
 )
 from hilserl.experiment.corrections import corrections_for
 from hilserl.experiment.errors import Interrupted
 from hilserl.experiment.hooks import Hooks
 from hilserl.experiment.metrics import build_metrics, eval_dict
-from hilserl.experiment.online import ArmResult, train_arm
+from hilserl.experiment.online import train_arm
 from hilserl.experiment.snapshot import (
     CONFIG,
     METRICS,
@@ -48,7 +47,7 @@ from hilserl.experiment.snapshot import (
     locked,
     preflight,
 )
-from hilserl.learners.sac import SAC
+from hilserl.experiment.tracking import ArmResult
 from hilserl.tasks import TaskSpec
 
 
@@ -118,22 +117,10 @@ def _locked_run(cfg: RunConfig, spec: TaskSpec, dims: Dims, out: Path) -> dict:
     return metrics
 
 
-def scratch_arm(
-    cfg: RunConfig, spec: TaskSpec, dims: Dims, hooks: Hooks, val, reward=None
-) -> ArmResult:
+def scratch_arm(cfg: RunConfig, spec: TaskSpec, dims: Dims, hooks: Hooks, val, reward=None):
     """The from-scratch arm: fresh networks, empty replay, random warm-up. Needs neither the
-    corrections nor the prior, so it can run beside them. It runs its own setting
-    (``RunConfig.scratch_config``: SAC's usual log-std, --scratch-set overrides)."""
-    cfg = cfg.scratch_config()
-    actor, critic = make_nets(cfg, dims, "scratch/init")
-    gen = torch_gen(cfg.seed, "scratch/sample", cfg.device)
-    sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), gen)
-    replay = make_replay(cfg, dims, "scratch", None, cfg.scratch_steps)
-    path = Path(cfg.out) / "state" / "scratch.pt"
-    return train_arm(
-        "scratch", cfg, spec, sac, replay, val, cfg.scratch_steps, cfg.learning_starts, path,
-        hooks, reward,
-    )  # fmt: skip
+    corrections nor the prior, so it can run beside them, in its own setting."""
+    return train_arm(make_arm("scratch", cfg, spec, dims, reward=reward), val, hooks)
 
 
 def _scratch_worker(cfg_dict: dict, spec: TaskSpec) -> ArmResult:
@@ -201,36 +188,8 @@ def _prior(cfg, dims, corr, out: Path, state: Path, hooks: Hooks, wall: dict):
 
 def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, wall) -> dict:
     seeds = seed_sets(cfg)
-    scratch_job = None
-    classify = cfg.reward in ("classifier", "oracle")  # scratch needs the classifier: no head start
-    if cfg.parallel_arms and "scratch" in cfg.arm_list() and _picklable(spec) and not classify:
-        # a second process from the start: it shares nothing with corrections -> prior -> HIL
-        pool = ProcessPoolExecutor(
-            max_workers=1,
-            mp_context=mp.get_context("spawn"),
-            initializer=worker_init,
-            initargs=(os.getpid(),),
-        )
-        hooks.children.append(pool)
-        scratch_job = pool.submit(_scratch_worker, dataclasses.asdict(cfg), spec)
-    # -- corrections
-    t = time.perf_counter()
-    corr_path = out / "corrections.pt"
-    if cfg.resume and corr_path.is_file():
-        corr = safe_torch_load(corr_path)
-        check_fingerprint(corr, cfg, corr_path)
-        corr.pop("fingerprint")
-        check_corrections(corr, corr_path)
-    else:
-        corr = corrections_for(cfg, spec, seeds)
-        atomic_torch_save(corr_path, corr | {"fingerprint": fingerprint(cfg)})
-    wall["corrections"] = time.perf_counter() - t
-    say(
-        f"corrections: {cfg.corr_episodes} episodes, {corr['obs'].shape[0]} transitions, expert "
-        f"return {float(corr['episode_return'].mean()):.3f}, final "
-        f"{spec.metric if isinstance(spec.metric, str) else 'metric'} "
-        f"{float(corr['final_dist'].mean()):.4f}"
-    )
+    scratch_job = _start_scratch(cfg, spec, hooks)
+    corr = _corrections(cfg, spec, seeds, out, wall)
     val = Evaluator(spec, seeds["validation"], cfg.success_radius)
     test = Evaluator(spec, seeds["test"], cfg.success_radius)
     t = time.perf_counter()
@@ -240,71 +199,37 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
 
     # -- AWAC prior (classifier mode: on corrections the first classifier relabelled)
     stage, learner_corr = None, corr
-    if classify:
+    if cfg.reward in ("classifier", "oracle"):
         from hilserl.experiment.classifier_stage import ClassifierStage, summary_line
 
         stage = ClassifierStage(cfg, spec, dims, seeds, out)
         learner_corr = stage.first(corr)
-    actor, critic, critic_target, prior_hist = _prior(
-        cfg, dims, learner_corr, out, state, hooks, wall
-    )
-    atomic_torch_save(out / "prior_actor.pt", actor_checkpoint(actor, cfg))
+    *prior, prior_hist = _prior(cfg, dims, learner_corr, out, state, hooks, wall)
+    atomic_torch_save(out / "prior_actor.pt", actor_checkpoint(prior[0], cfg))
     if stage is not None:  # the classifier the online phase uses: + the prior's rollouts
-        learner_corr = stage.second(corr, TorchPolicy(actor))
+        learner_corr = stage.second(corr, TorchPolicy(prior[0]))
         wall["classifier"] = stage.wall
         say(summary_line(stage.info))
-    prior_val = val(TorchPolicy(actor))
-    prior_test = test(TorchPolicy(actor))
+    prior_val, prior_test = val(TorchPolicy(prior[0])), test(TorchPolicy(prior[0]))
     say(
         f"prior: eval {prior_val.mean_dist:.4f}, test success {prior_test.successes}/"
         f"{prior_test.n} (AWAC, {cfg.prior_steps} steps, {wall['prior']:.1f} s)"
     )
 
-    # -- the two online arms, one loop (train_arm); scratch may already be running beside us
+    # -- the online arms, one loop (train_arm); scratch may already be running beside us
+    reward = stage.reward if stage is not None else None
     results: dict[str, ArmResult] = {}
-    if "hil" in cfg.arm_list():  # primed actor and critics; corrections pre-loaded; no warm-up
-        a, c, ct = copy.deepcopy(actor), copy.deepcopy(critic), copy.deepcopy(critic_target)
-        sac = SAC(a, c, ct, sac_config(cfg), torch_gen(cfg.seed, "hil/sample", cfg.device))
-        extra = cfg.hil_steps if cfg.interventions else 0
-        replay = make_replay(cfg, dims, "hil", learner_corr, cfg.hil_steps, extra)
-        reward = stage.reward if stage is not None else None
-        results["hil"] = train_arm(
-            "hil", cfg, spec, sac, replay, val, cfg.hil_steps, 0, state / "hil.pt", hooks, reward
-        )
-    if "scratch" in cfg.arm_list():
-        if scratch_job is None:
-            reward = stage.reward if stage is not None else None
-            results["scratch"] = scratch_arm(cfg, spec, dims, hooks, val, reward)
-        else:
-            results["scratch"] = _wait(scratch_job, hooks)
+    elsewhere = {"scratch": scratch_job} if scratch_job is not None else {}
+    for name in (a for a in ARMS if a in cfg.arm_list()):
+        if name in elsewhere:
+            results[name] = _wait(elsewhere[name], hooks)
             hooks.stop_children(interrupted=False)  # its work is done: shut its pool down
-            curve, diag = results["scratch"].curve, results["scratch"].diag
-            at = {s: i for i, s in enumerate(diag["steps"])}
-            for s, d, sr in zip(curve["steps"], curve["dist"], curve["success_rate"], strict=True):
-                dg = {k: v[at[s]] for k, v in diag.items() if k != "steps"} if s in at else None
-                hooks.on_eval("scratch", s, EvalResult(np.array([d]), np.zeros(1), 1.0), sr, dg)
-    for arm, r in results.items():
-        wall[arm] = r.wall
-
-    # -- test-set evaluation of each arm's best, final and best-online policy
-    t = time.perf_counter()
-    tests: dict[str, dict] = {"prior": eval_dict(prior_test)}
-    budgets = {"hil": cfg.hil_steps, "scratch": cfg.scratch_steps}
-    finals = {}
-    for arm, r in results.items():
-        acfg = cfg.scratch_config() if arm == "scratch" else cfg  # its own architecture
-        for which, sd in (("best", r.best_actor), ("final", r.final_actor),
-                          ("online", r.online_best_actor)):  # fmt: skip
-            pol, _ = make_nets(acfg, dims, "eval/shell")
-            pol.load_state_dict(sd)
-            tests[f"{arm}_{which}"] = eval_dict(test(TorchPolicy(pol)))
-            if which == "final":
-                finals[arm] = TorchPolicy(pol)
-            if which != "online":
-                step = r.best_step if which == "best" else budgets[arm]
-                name = f"{arm}_actor.pt" if which == "best" else f"{arm}_final_actor.pt"
-                atomic_torch_save(out / name, actor_checkpoint(pol, acfg, {"online_step": step}))
-    wall["final_eval"] = time.perf_counter() - t
+            _replay_curve(name, results[name], hooks)
+        else:
+            arm = make_arm(name, cfg, spec, dims, prior, learner_corr, reward)
+            results[name] = train_arm(arm, val, hooks)
+        wall[name] = results[name].wall
+    tests, finals = _test_eval(cfg, dims, results, prior_test, test, out, wall)
     val.close()
     test.close()
 
@@ -327,6 +252,75 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     return m
 
 
+def _start_scratch(cfg: RunConfig, spec: TaskSpec, hooks: Hooks):
+    """--parallel-arms: the scratch arm in a second process from the start (it shares nothing
+    with corrections -> prior -> HIL-SERL; classifier mode: it needs the classifier)."""
+    classify = cfg.reward in ("classifier", "oracle")
+    if not cfg.parallel_arms or "scratch" not in cfg.arm_list() or classify or not _picklable(spec):
+        return None
+    pool = ProcessPoolExecutor(
+        max_workers=1,
+        mp_context=mp.get_context("spawn"),
+        initializer=worker_init,
+        initargs=(os.getpid(),),
+    )
+    hooks.children.append(pool)
+    return pool.submit(_scratch_worker, dataclasses.asdict(cfg), spec)
+
+
+def _corrections(cfg: RunConfig, spec: TaskSpec, seeds, out: Path, wall: dict) -> dict:
+    """The expert's (or a dataset's) correction episodes, collected or (on --resume) loaded."""
+    t = time.perf_counter()
+    corr_path = out / "corrections.pt"
+    if cfg.resume and corr_path.is_file():
+        corr = safe_torch_load(corr_path)
+        check_fingerprint(corr, cfg, corr_path)
+        corr.pop("fingerprint")
+        check_corrections(corr, corr_path)
+    else:
+        corr = corrections_for(cfg, spec, seeds)
+        atomic_torch_save(corr_path, corr | {"fingerprint": fingerprint(cfg)})
+    wall["corrections"] = time.perf_counter() - t
+    say(
+        f"corrections: {cfg.corr_episodes} episodes, {corr['obs'].shape[0]} transitions, expert "
+        f"return {float(corr['episode_return'].mean()):.3f}, final "
+        f"{spec.metric if isinstance(spec.metric, str) else 'metric'} "
+        f"{float(corr['final_dist'].mean()):.4f}"
+    )
+    return corr
+
+
+def _replay_curve(name: str, r: ArmResult, hooks: Hooks) -> None:
+    """The curve of an arm that ran in another process, through this process's hooks."""
+    curve, diag = r.curve, r.diag
+    at = {s: i for i, s in enumerate(diag["steps"])}
+    for s, d, sr in zip(curve["steps"], curve["dist"], curve["success_rate"], strict=True):
+        dg = {k: v[at[s]] for k, v in diag.items() if k != "steps"} if s in at else None
+        hooks.on_eval(name, s, EvalResult(np.array([d]), np.zeros(1), 1.0), sr, dg)
+
+
+def _test_eval(cfg, dims, results: dict, prior_test, test, out: Path, wall: dict):
+    """Test-set evaluation of each arm's best, final and best-online policy; the actors saved."""
+    t = time.perf_counter()
+    tests: dict[str, dict] = {"prior": eval_dict(prior_test)}
+    finals = {}
+    for name, r in results.items():
+        kind, acfg = KINDS[name], arm_config(cfg, name)  # its own architecture
+        for which, sd in (("best", r.best_actor), ("final", r.final_actor),
+                          ("online", r.online_best_actor)):  # fmt: skip
+            pol, _ = make_nets(acfg, dims, "eval/shell")
+            pol.load_state_dict(sd)
+            tests[f"{name}_{which}"] = eval_dict(test(TorchPolicy(pol)))
+            if which == "final":
+                finals[name] = TorchPolicy(pol)
+            if which != "online":
+                step = r.best_step if which == "best" else getattr(cfg, kind.budget_field)
+                file = f"{name}_actor.pt" if which == "best" else f"{name}_final_actor.pt"
+                atomic_torch_save(out / file, actor_checkpoint(pol, acfg, {"online_step": step}))
+    wall["final_eval"] = time.perf_counter() - t
+    return tests, finals
+
+
 def _artefacts(cfg, spec, dims, m, results, tests, hooks, out: Path, seeds) -> None:
     """The extras beside metrics: recording, curve figure, video."""
     if hooks.rec is not None:
@@ -334,7 +328,7 @@ def _artefacts(cfg, spec, dims, m, results, tests, hooks, out: Path, seeds) -> N
         rates |= {arm: tests[f"{arm}_best"]["success_rate"] for arm in results}
         hooks.rec.log_final(rates)
         for arm in results:
-            acfg = cfg.scratch_config() if arm == "scratch" else cfg
+            acfg = arm_config(cfg, arm)
             pol, _ = make_nets(acfg, dims, "eval/shell")
             pol.load_state_dict(results[arm].best_actor)
             env = spec.make_env(cfg.success_radius)

@@ -36,15 +36,31 @@ RESUME_FREE = frozenset(
 # fields added after runs were made, at the value those runs had: left out of the fingerprint
 # there, so a run from before a field existed still resumes and still counts as finished
 LATER_FIELDS = {"precision": "fp32"}
+# fields retired since, hashed at the value every run had (minari_root: MINARI_DATASETS_PATH)
+RETIRED = {"minari_root": ""}
+# fields renamed since: hashed under the name the runs before the change wrote
+RENAMED = {"intervene_min_metric": "intervene_min_dist"}
 
 
 def _numbers(config: dict) -> dict:
-    """A config's entries that determine the numbers (a later field at its old value left out)."""
-    return {
+    """A config's entries that determine the numbers (a later field at its old value left out,
+    test_episodes where it equals eval_episodes: the test set's size before it had its own)."""
+    config = RETIRED | {RENAMED.get(k, k): v for k, v in config.items()}
+    out = {
         k: v
         for k, v in config.items()
         if k not in RESUME_FREE and LATER_FIELDS.get(k, object()) != v
     }
+    if out.get("test_episodes", object()) == out.get("eval_episodes"):
+        out.pop("test_episodes")
+    return out
+
+
+def config_from_json(d: dict) -> RunConfig:
+    """A ``RunConfig`` from a run's config.json, written before or after a field was renamed or
+    retired (the retired ones are dropped, the renamed ones take their new name)."""
+    back = {old: new for new, old in RENAMED.items()}
+    return RunConfig(**{back.get(k, k): v for k, v in d.items() if k not in RETIRED})
 
 
 def computed(cfg: RunConfig) -> dict:

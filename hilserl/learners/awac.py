@@ -27,6 +27,7 @@ from hilserl.core.system import autocast
 from hilserl.learners.nets import Actor, EnsembleCritic, polyak_, squashed_log_prob
 from hilserl.learners.optim import flat_adam
 from hilserl.learners.replay import Batch, Replay
+from hilserl.learners.td import critic_loss, td_target
 
 
 @dataclass
@@ -44,40 +45,8 @@ class AWACConfig:
     precision: str = "fp32"  # "bf16": the forward passes' matmuls in bfloat16 (autocast)
 
 
-def td_target(
-    actor: Actor,
-    critic_target: EnsembleCritic,
-    batch: Batch,
-    gamma: float,
-    gen: torch.Generator,
-    alpha: float | torch.Tensor = 0.0,
-    subset: int | None = None,
-) -> torch.Tensor:
-    """``r + gamma (1 - terminated) (min Q_targ(s', a') - alpha log pi(a'|s'))``, a' ~ pi(s').
-
-    Time-outs (``truncated``) bootstrap like any other step. With ``subset`` the min is over that
-    many randomly chosen ensemble members (RLPD's REDQ-style target); else over all of them.
-    """
-    with torch.no_grad():
-        next_a, next_logp, _ = actor(batch.next_obs, gen)
-        q = critic_target(batch.next_obs, next_a)
-        if subset is not None and subset < q.shape[0]:
-            # drawn on the generator's device: a CUDA generator cannot fill a CPU tensor
-            q = q[torch.randperm(q.shape[0], generator=gen, device=gen.device)[:subset]]
-        v = q.min(0).values - alpha * next_logp
-        return batch.reward + gamma * (1.0 - batch.terminated) * v
-
-
 AWAC_LOSSES = ("mse", "loglik")
 _SQUASH_EPS = 1e-4  # keeps atanh of a saturated correction action finite
-
-
-def critic_loss(
-    critic: EnsembleCritic, batch: Batch, target: torch.Tensor
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Sum over ensemble members of each member's mean squared TD error. Returns (loss, mean Q)."""
-    q = critic(batch.obs, batch.action)
-    return (q - target.unsqueeze(0)).pow(2).mean(1).sum(), q.detach().mean()
 
 
 def log_likelihood(actor: Actor, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:

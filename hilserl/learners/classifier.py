@@ -21,7 +21,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from hilserl.core.io import RunFileError, safe_torch_load
+from hilserl.core.io import RunFileError, load_module
 from hilserl.learners.nets import _scale, init_linear_, mlp_trunk
 
 CLASSIFIER_FORMAT = "hilserl-classifier-v1"
@@ -167,24 +167,20 @@ def load_classifier(
 ) -> tuple[SuccessClassifier, float]:
     """``(classifier, tau)`` from ``classifier_checkpoint`` output, refusing foreign, mismatched
     or non-finite files with one line."""
-    ck = safe_torch_load(path)
-    if not isinstance(ck, dict) or ck.get("format") != CLASSIFIER_FORMAT:
-        raise RunFileError(f"{path} is not a hilserl success classifier")
-    if expect_obs_dim is not None and ck.get("obs_dim") != expect_obs_dim:
-        raise RunFileError(f"{path} classifies {ck.get('obs_dim')}-d states, the task's are "
-                           f"{expect_obs_dim}-d")  # fmt: skip
-    try:
-        tau = float(ck["tau"])
-        clf = SuccessClassifier(int(ck["obs_dim"]), tuple(ck["hidden"]))
-        clf.load_state_dict(ck["state_dict"])
-    except (KeyError, TypeError, ValueError, RuntimeError) as e:
-        msg = str(e).splitlines()[0][:160]
-        raise RunFileError(
-            f"{path}: weights do not match the recorded architecture ({msg})"
-        ) from None
-    if not 0 < tau < 1:
-        raise RunFileError(f"{path}: threshold tau {tau} is not in (0, 1)")
-    for name, t in clf.state_dict().items():
-        if not torch.isfinite(t).all():
-            raise RunFileError(f"{path}: non-finite values in {name}")
-    return clf.eval(), tau
+
+    def check(ck: dict) -> None:
+        if expect_obs_dim is not None and ck.get("obs_dim") != expect_obs_dim:
+            raise RunFileError(f"{path} classifies {ck.get('obs_dim')}-d states, the task's "
+                               f"are {expect_obs_dim}-d")  # fmt: skip
+        try:
+            tau = float(ck["tau"])
+        except (KeyError, TypeError, ValueError):
+            raise RunFileError(f"{path}: no valid threshold tau") from None
+        if not 0 < tau < 1:
+            raise RunFileError(f"{path}: threshold tau {tau} is not in (0, 1)")
+
+    def build(ck: dict) -> SuccessClassifier:
+        return SuccessClassifier(int(ck["obs_dim"]), tuple(ck["hidden"]))
+
+    clf, ck = load_module(path, CLASSIFIER_FORMAT, "success classifier", build, check)
+    return clf, float(ck["tau"])

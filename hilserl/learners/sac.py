@@ -20,10 +20,11 @@ import torch
 from torch.nn import functional as F
 
 from hilserl.core.system import autocast
-from hilserl.learners.awac import awac_actor_loss, critic_loss, td_target
+from hilserl.learners.awac import awac_actor_loss
 from hilserl.learners.nets import Actor, EnsembleCritic, polyak_
 from hilserl.learners.optim import flat_adam
 from hilserl.learners.replay import Batch
+from hilserl.learners.td import critic_loss, td_target
 
 ACTOR_OBJECTIVES = ("sac", "awac", "sac_bc")
 

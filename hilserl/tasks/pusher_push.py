@@ -274,10 +274,10 @@ class PusherPushEnv(Arm2LinkEnv):
 # clear it), the expert 0.002 m.
 THRESHOLD = 0.05
 # the push preset: what a plain `hilserl run --env pusher_push` runs (the contact tasks share it)
-RECOMMENDED = (
-    "--utd", "2", "--actor-objective", "sac_bc", "--gamma", "0.97", "--symmetric",
-    "--layer-norm", "--interventions",
-)  # fmt: skip
+RECOMMENDED = {
+    "utd": 2, "actor_objective": "sac_bc", "gamma": 0.97, "symmetric": True, "layer_norm": True,
+    "interventions": True,
+}  # fmt: skip
 _PUSH = {
     "entry_point": "hilserl.tasks.pusher_push:PusherPushEnv",
     "max_episode_steps": MAX_EPISODE_STEPS,

@@ -151,7 +151,7 @@ SPEC = TaskSpec(
     # the reference chapter's experiment: 5,000 HIL-SERL steps against 10,000 from scratch
     budgets=Budgets(hil_steps=5_000, scratch_steps=10_000, eval_interval=1_000),
     # chosen from the measured ablation (benchmarks/ablation.py, README)
-    recommended=("--utd", "4", "--actor-objective", "sac_bc"),
+    recommended={"utd": 4, "actor_objective": "sac_bc"},
     # `hilserl baseline --env pusher_reach --policy random|expert --episodes 500` (tested)
     calibration={"random_final": 0.1753, "expert_final": 3.0e-08},
     description="fingertip to a target; saturated: the prior alone clears the threshold",

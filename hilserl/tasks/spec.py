@@ -28,7 +28,8 @@ class Budgets:
     hil_steps: int = 5_000
     scratch_steps: int = 10_000
     eval_interval: int = 1_000
-    eval_episodes: int = 30
+    eval_episodes: int = 30  # validation: the curve and the checkpoint choice
+    test_episodes: int | None = None  # every reported success rate (None: eval_episodes)
     learning_starts: int = 1_000
 
 
@@ -57,9 +58,11 @@ class TaskSpec:
     progress: str | Callable = "distance"
     obs_scale: tuple[float, ...] | None = None
     budgets: Budgets = field(default_factory=Budgets)
-    recommended: tuple[str, ...] = ()  # `hilserl run` flags of the task's recommended setting
-    # the preset a plain `hilserl run --env <task>` uses: "reference" (the flag defaults, the
-    # reference chapter's setting) or "recommended" (the flags above, given flags win)
+    # the task's recommended setting: typed overrides of the run config's learner fields (those
+    # with a reference value), e.g. {"utd": 2, "layer_norm": True}; fields given still win
+    recommended: Mapping[str, Any] = field(default_factory=dict)
+    # the preset a plain `hilserl run --env <task>` (or hilserl.api.run) uses: "reference" (the
+    # reference chapter's setting) or "recommended" (the overrides above)
     default_preset: str = "reference"
     calibration: Mapping[str, float] = field(default_factory=dict)  # documented, tested figures
     # env arguments per reward type (`hilserl run --reward dense|sparse`), applied over kwargs
@@ -74,6 +77,11 @@ class TaskSpec:
 
     def __post_init__(self):
         check_tags(self.name, self.tags)
+        if not isinstance(self.recommended, Mapping):
+            raise ValueError(
+                f"task {self.name!r}: recommended must map run config fields to values, e.g. "
+                f"{{'utd': 2}}, got {type(self.recommended).__name__}"
+            )
 
     # ---- the env -----------------------------------------------------------------------------
     def env_kwargs(self, success_radius: float | None = None, **extra) -> dict:
