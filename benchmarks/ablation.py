@@ -68,12 +68,9 @@ VARIANT_SETS = {"pusher_push": PUSH_VARIANTS, "pusher_push_sparse": PUSH_VARIANT
 
 
 def variant_config(flags: list[str], env: str = "") -> RunConfig:
-    from hilserl.cli import apply_preset
-
     # the task as the user spelled it (runs record it; reach: the default id, as its sweeps)
     argv = ["run", *(["--env", env] if env else []), "--arms", "hil", "--quiet", *flags]
-    parser = build_parser()
-    return _config(RunConfig, apply_preset(parser, argv, parser.parse_args(argv)))
+    return _config(RunConfig, build_parser().parse_args(argv))
 
 
 def main(argv=None) -> int:

@@ -14,7 +14,9 @@ from pathlib import Path
 
 import torch
 
-SKIP = {"wall_clock", "out"}  # the wall-clock and where the run was written
+from hilserl.experiment.metrics import upgrade
+
+SKIP = {"wall_clock", "out", "schema"}  # the wall-clock, where it was written, the file format
 
 
 def _diff(a, b, path: str, out: list[str]) -> None:
@@ -32,8 +34,11 @@ def _diff(a, b, path: str, out: list[str]) -> None:
 
 def compare(a: Path, b: Path) -> list[str]:
     out: list[str] = []
-    _diff(json.loads((a / "metrics.json").read_text()),
-          json.loads((b / "metrics.json").read_text()), "metrics", out)  # fmt: skip
+
+    def metrics(run: Path) -> dict:  # in today's schema, whichever one the run wrote
+        return upgrade(json.loads((run / "metrics.json").read_text()))
+
+    _diff(metrics(a), metrics(b), "metrics", out)
     actors = sorted(p.name for p in a.glob("*actor.pt")) + sorted(
         f"budget/{p.name}" for p in (a / "budget").glob("*.pt")
     )

@@ -53,7 +53,13 @@ def train_and_grade(spec, seed: int, steps: int, learning_starts: int, save: str
     r = test(SB3Policy(model))
     test.close()
     env.close()
-    return {"seed": seed, "successes": r.successes, "n": r.n, "dist": r.mean_dist, "wall_s": wall}
+    return {
+        "seed": seed,
+        "successes": r.successes,
+        "n": r.n,
+        "metric": r.mean_metric,
+        "wall_s": wall,
+    }
 
 
 def main(argv=None) -> int:
@@ -73,11 +79,11 @@ def main(argv=None) -> int:
         lo, hi = wilson_interval(row["successes"], row["n"])
         print(f"SB3 SAC, {spec.name}, seed {seed}, {steps:,} steps: success "
               f"{row['successes']}/{row['n']} [{lo:.2f}, {hi:.2f}], mean final distance "
-              f"{row['dist']:.4f} m ({row['wall_s']:.0f} s)", flush=True)  # fmt: skip
+              f"{row['metric']:.4f} m ({row['wall_s']:.0f} s)", flush=True)  # fmt: skip
         rows.append(row)
     k, n = sum(r["successes"] for r in rows), sum(r["n"] for r in rows)
     lo, hi = wilson_interval(k, n)
-    dist = statistics.fmean(r["dist"] for r in rows)
+    dist = statistics.fmean(r["metric"] for r in rows)
     print(f"pooled over seeds {a.seeds}: {k}/{n} = {k / n:.2f} [{lo:.2f}, {hi:.2f}], "
           f"mean final distance {dist:.4f} m")  # fmt: skip
     if a.json:

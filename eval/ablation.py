@@ -16,7 +16,7 @@ from pathlib import Path
 from eval.runs import check_comparable, load_run
 from eval.stats import excludes_zero, newcombe_diff_interval, wilson_interval
 
-ABLATION_KEYS = ("hil_online_successes", "hil_online_best_dist", "hil_online_max_dist")
+ABLATION_KEYS = ("hil_online_successes", "hil_online_best_metric", "hil_online_max_metric")
 
 
 def load_variant(folder: Path) -> list[dict]:
@@ -63,11 +63,11 @@ def variant_row(name: str, runs: list[dict]) -> dict:
         "online_best": (ko, *wilson_interval(ko, n)),
         "final_vs_prior": newcombe_diff_interval(kf, n, kp, n),
         "online_vs_prior": newcombe_diff_interval(ko, n, kp, n),
-        "mean_online_best_dist": statistics.fmean(r["hil_online_best_dist"] for r in runs),
-        "mean_final_dist": statistics.fmean(r["hil_final_dist"] for r in runs),
+        "mean_online_best_metric": statistics.fmean(r["hil_online_best_metric"] for r in runs),
+        "mean_final_metric": statistics.fmean(r["hil_final_metric"] for r in runs),
         "steps_to_threshold": [r["hil_steps_to_threshold"] for r in runs],
-        "worst_online_dist": max(r["hil_online_max_dist"] for r in runs),
-        "collapsed_seeds": sum(r["hil_online_max_dist"] >= thr for r in runs),
+        "worst_online_metric": max(r["hil_online_max_metric"] for r in runs),
+        "collapsed_seeds": sum(r["hil_online_max_metric"] >= thr for r in runs),
         "interventions": sum(r.get("interventions", 0) for r in runs),
         "iv_rates": [x for x in map(_iv_rates, runs) if x is not None],
         "hil_wall_s": statistics.fmean(r["wall_clock"]["hil"] for r in runs),
@@ -110,9 +110,9 @@ COLUMNS = [
     ("final - prior", lambda r: "[{:+.2f},{:+.2f}]".format(*r["final_vs_prior"])
      + ("*" if r["final_vs_prior_significant"] else "")),
     ("per seed", lambda r: " ".join(r["per_seed_final"])),
-    ("best d", lambda r: f"{r['mean_online_best_dist']:.4f}"),
-    ("final d", lambda r: f"{r['mean_final_dist']:.4f}"),
-    ("worst d", lambda r: f"{r['worst_online_dist']:.3f}"),
+    ("best d", lambda r: f"{r['mean_online_best_metric']:.4f}"),
+    ("final d", lambda r: f"{r['mean_final_metric']:.4f}"),
+    ("worst d", lambda r: f"{r['worst_online_metric']:.3f}"),
     ("steps-to-thr", lambda r: _steps(r["steps_to_threshold"])),
     ("interv.", lambda r: str(r["interventions"])),
     ("iv rate first->last", lambda r: _rates(r["iv_rates"])),

@@ -30,21 +30,21 @@ def _censored_median(values: list[int | None]) -> float | None:
 
 
 def _arm_row(run: dict, arm: str) -> dict:
-    n, prior = run["n_pooled"], run["prior_eval_dist"]
+    n, prior = run["n_pooled"], run["prior_eval_metric"]
     if arm == "prior":  # zero online samples: start, best and final are the same policy
         steps = 0 if prior < run["threshold"] else None
         budget = best_step = 0
         best = prior
         # hilserl runs pick "best" on validation seeds and measure "final" on test seeds
-        final = run.get("prior_test_dist", prior)
+        final = run.get("prior_test_metric", prior)
         k = k_final = run["prior_successes"]
     else:
-        keys = ("steps_to_threshold", "steps", "best_dist", "best_step", "final_dist")
+        keys = ("steps_to_threshold", "steps", "best_metric", "best_step", "final_metric")
         steps, budget, best, best_step, final = (run[f"{arm}_{key}"] for key in keys)
         k, k_final = run[f"{arm}_successes"], run[f"{arm}_final_successes"]
     return {"seed": run["seed"], "arm": arm, "steps_to_threshold": steps, "budget": budget,
-            "n": n, **_success(k, n), "best_dist": best, "best_step": best_step,
-            "final_dist": final, **_success(k_final, n, "final_"),
+            "n": n, **_success(k, n), "best_metric": best, "best_step": best_step,
+            "final_metric": final, **_success(k_final, n, "final_"),
             "run_dir": run.get("run_dir")}  # fmt: skip
 
 
@@ -78,9 +78,9 @@ def _ablation_row(rows: list[dict], arm: str) -> dict:
     k, k_final, n = (sum(r[key] for r in rows) for key in ("successes", "final_successes", "n"))
     steps = [r["steps_to_threshold"] for r in rows]
     return {"arm": arm, "seeds": len(rows), "n": n, **_success(k, n),
-            "mean_best_dist": statistics.fmean(r["best_dist"] for r in rows),
+            "mean_best_metric": statistics.fmean(r["best_metric"] for r in rows),
             **_success(k_final, n, "final_"),
-            "mean_final_dist": statistics.fmean(r["final_dist"] for r in rows),
+            "mean_final_metric": statistics.fmean(r["final_metric"] for r in rows),
             "median_steps_to_threshold": _censored_median(steps),
             "cleared": sum(s is not None for s in steps)}  # fmt: skip
 
@@ -158,9 +158,9 @@ VIEWS = {
         ("arm", lambda r: ARM_NAMES[r["arm"]]),
         ("samples to threshold", lambda r: _steps(r["steps_to_threshold"])),
         ("success k/N [95% CI]", _ci),
-        ("best dist (m) @ step", lambda r: f"{r['best_dist']:.4f} @ {r['best_step']:,}"),
+        ("best dist (m) @ step", lambda r: f"{r['best_metric']:.4f} @ {r['best_step']:,}"),
         ("final success k/N [95% CI]", lambda r: _ci(r, "final_")),
-        ("final dist (m)", lambda r: f"{r['final_dist']:.4f}"),
+        ("final dist (m)", lambda r: f"{r['final_metric']:.4f}"),
     ]),
     "diffs": ("success difference HIL - scratch, best checkpoints (Newcombe hybrid score)", [
         ("seed", lambda d: str(d["seed"])),
@@ -184,9 +184,9 @@ VIEWS = {
     "ablation": ("ablation, pooled over seeds", [
         ("arm", lambda a: ARM_NAMES[a["arm"]]),
         ("success k/N [95% CI]", _ci),
-        ("mean best dist (m)", lambda a: f"{a['mean_best_dist']:.4f}"),
+        ("mean best dist (m)", lambda a: f"{a['mean_best_metric']:.4f}"),
         ("final success k/N [95% CI]", lambda a: _ci(a, "final_")),
-        ("mean final dist (m)", lambda a: f"{a['mean_final_dist']:.4f}"),
+        ("mean final dist (m)", lambda a: f"{a['mean_final_metric']:.4f}"),
         ("median samples to threshold", lambda a: _steps(a["median_steps_to_threshold"])),
         ("cleared", lambda a: f"{a['cleared']}/{a['seeds']}"),
     ]),

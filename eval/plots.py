@@ -32,10 +32,10 @@ from eval.runs import ARM_NAMES, group_runs  # noqa: E402
 COLORS = {"hil": "tab:blue", "scratch": "tab:orange", "prior": "tab:green"}
 
 
-def _reference_lines(ax, threshold: float, random_dist: float) -> None:
+def _reference_lines(ax, threshold: float, random_metric: float) -> None:
     ax.axhline(threshold, ls="--", color="black", lw=1, label=f"threshold {threshold:.2f} m")
     ax.axhline(
-        random_dist, ls=":", color="gray", lw=1.5, label=f"random policy {random_dist:.3f} m"
+        random_metric, ls=":", color="gray", lw=1.5, label=f"random policy {random_metric:.3f} m"
     )
     ax.set_xlabel("online environment samples")
     ax.set_ylabel("eval mean final distance (m)")
@@ -65,17 +65,22 @@ def run_curve(metrics: dict):
         fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     for arm, curve in curves.items():
         ax.plot(
-            curve["steps"], curve["dist"], marker="o", ms=3, color=COLORS[arm], label=ARM_NAMES[arm]
+            curve["steps"],
+            curve["metric"],
+            marker="o",
+            ms=3,
+            color=COLORS[arm],
+            label=ARM_NAMES[arm],
         )
     ax.plot(
         [0],
-        [metrics["prior_eval_dist"]],
+        [metrics["prior_eval_metric"]],
         "o",
         ms=8,
         color=COLORS["prior"],
         label="prior (0 samples)",
     )
-    _reference_lines(ax, metrics["threshold"], metrics["random_eval_dist"])
+    _reference_lines(ax, metrics["threshold"], metrics["random_eval_metric"])
     ax.set_title(f"{metrics['env_id']}, seed {metrics['seed']}")
     ax.legend(fontsize="small")
     if with_iv:
@@ -91,7 +96,7 @@ def run_curve(metrics: dict):
 
 def _mean_curve(curves: list[dict]) -> tuple[np.ndarray, np.ndarray]:
     """Mean over seeds; where eval steps differ, on the union of steps inside their common span."""
-    curves = [(np.asarray(c["steps"], float), np.asarray(c["dist"], float)) for c in curves]
+    curves = [(np.asarray(c["steps"], float), np.asarray(c["metric"], float)) for c in curves]
     curves = [(s, d) for s, d in curves if len(s)]
     if not curves:
         return np.empty(0), np.empty(0)
@@ -119,7 +124,7 @@ def multi_seed_curves(runs: list[dict]):
             if not curves:
                 continue
             for curve in curves:
-                ax.plot(curve["steps"], curve["dist"], lw=0.8, alpha=0.35, color=COLORS[arm])
+                ax.plot(curve["steps"], curve["metric"], lw=0.8, alpha=0.35, color=COLORS[arm])
             steps, mean = _mean_curve(curves)
             ax.plot(
                 steps,
@@ -128,11 +133,11 @@ def multi_seed_curves(runs: list[dict]):
                 color=COLORS[arm],
                 label=f"{ARM_NAMES[arm]} (mean of {len(group)})",
             )
-        priors = [r["prior_eval_dist"] for r in group]
+        priors = [r["prior_eval_metric"] for r in group]
         ax.plot([0] * len(priors), priors, "o", ms=4, alpha=0.5, color=COLORS["prior"])
         ax.plot([0], [np.mean(priors)], "o", ms=8, color=COLORS["prior"], label="prior (0 samples)")
         _reference_lines(
-            ax, group[0]["threshold"], float(np.mean([r["random_eval_dist"] for r in group]))
+            ax, group[0]["threshold"], float(np.mean([r["random_eval_metric"] for r in group]))
         )
         where = f"--{swept['flag']} {swept['value']}, " if swept else ""
         ax.set_title(f"{group[0]['env_id']}, {where}seeds {[r['seed'] for r in group]}")
@@ -191,14 +196,19 @@ def intervention_rates(runs: list[dict]):
         label = f"seed {r['seed']}" + (f", --{sw['flag']} {sw['value']}" if sw else "")
         (line,) = ax_iv.step(steps[1:], rate, where="pre", label=label)
         ax_sr.plot(c["steps"], c["success_rate"], marker="o", ms=3, color=line.get_color())
-    ax_iv.set_ylabel("intervention rate (expert steps / online step)")
-    ax_sr.set_ylabel("HIL-SERL eval success rate")
-    for ax in (ax_iv, ax_sr):
+    _rate_axes(ax_iv, "intervention rate (expert steps / online step)", ax_sr,
+               "HIL-SERL eval success rate")  # fmt: skip
+    return fig
+
+
+def _rate_axes(left, left_label: str, right, right_label: str) -> None:
+    """Two panels of rates in [0, 1] against online samples; the legend on the left one."""
+    for ax, label in ((left, left_label), (right, right_label)):
+        ax.set_ylabel(label)
         ax.set_xlabel("online environment samples")
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-    ax_iv.legend(fontsize="small")
-    return fig
+    left.legend(fontsize="small")
 
 
 def classifier_exploitation(runs: list[dict]):
@@ -221,12 +231,7 @@ def classifier_exploitation(runs: list[dict]):
             (line,) = ax_share.step(steps, share, where="pre", label=label)
             per_ep = np.divide(fp, eps, out=np.full_like(fp, np.nan), where=eps > 0)
             ax_ep.step(steps, per_ep, where="pre", color=line.get_color())
-    ax_share.set_ylabel("false positives / episodes the classifier ended")
-    ax_ep.set_ylabel("false-positive endings / online episodes")
-    for ax in (ax_share, ax_ep):
-        ax.set_xlabel("online environment samples")
-        ax.set_ylim(0, 1.02)
-        ax.grid(alpha=0.3)
-    ax_share.legend(fontsize="small")
+    _rate_axes(ax_share, "false positives / episodes the classifier ended", ax_ep,
+               "false-positive endings / online episodes")  # fmt: skip
     fig.suptitle("learned reward: episodes ended on a false positive, per eval interval")
     return fig

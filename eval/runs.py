@@ -12,14 +12,16 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from hilserl.experiment.metrics import upgrade
+
 ARMS = ("prior", "scratch", "hil")
 ARM_NAMES = {"prior": "prior alone", "scratch": "scratch", "hil": "HIL-SERL"}
 # the keys of metrics.json this module reads; extra keys (label, swept, ...) pass through
 REQUIRED_KEYS = (
-    "seed", "env_id", "threshold", "success_radius", "n_pooled", "random_eval_dist",
-    "prior_eval_dist", "prior_successes", "curves", "hil_steps", "scratch_steps",
-    *(f"{arm}_{key}" for arm in ("hil", "scratch") for key in ("steps_to_threshold", "best_dist",
-      "best_step", "successes", "final_dist", "final_successes")),
+    "seed", "env_id", "threshold", "success_radius", "n_pooled", "random_eval_metric",
+    "prior_eval_metric", "prior_successes", "curves", "hil_steps", "scratch_steps",
+    *(f"{arm}_{key}" for arm in ("hil", "scratch") for key in ("steps_to_threshold", "best_metric",
+      "best_step", "successes", "final_metric", "final_successes")),
 )  # fmt: skip
 
 
@@ -37,10 +39,11 @@ def load_run(path: str | os.PathLike) -> dict:
         ) from None
     if not isinstance(metrics, dict):
         raise ValueError(f"not a run directory: {path} (metrics.json is not a JSON object)")
+    metrics = upgrade(metrics)  # an older schema's keys, renamed
     missing = [key for key in REQUIRED_KEYS if key not in metrics]
     if missing:
         raise ValueError(f"not a run directory: {path} (metrics.json lacks {', '.join(missing)})")
-    bad = [k for k in REQUIRED_KEYS if k.endswith("dist") and not _finite_or_none(metrics[k])]
+    bad = [k for k in REQUIRED_KEYS if k.endswith("metric") and not _finite_or_none(metrics[k])]
     if not isinstance(metrics["curves"], dict):
         bad.append("curves")
     if bad:

@@ -37,19 +37,8 @@ EX2_PREDICTION: dict | None = None  # e.g. {"prior": "worse", "head_start": "los
 
 
 def sweep(out: Path, seeds, *flags) -> list[dict]:
-    cmd = [
-        sys.executable,
-        "-m",
-        "hilserl.cli",
-        "sweep",
-        "--seeds",
-        *map(str, seeds),
-        "--out",
-        str(out),
-        "--workers",
-        "2",
-        *flags,
-    ]
+    cmd = [sys.executable, "-m", "hilserl.cli", "sweep", "--seeds", *map(str, seeds), "--out",
+           str(out), "--workers", "2", *flags]  # fmt: skip
     subprocess.run(cmd, check=True)
     runs = []
     for metrics in sorted(out.glob("**/metrics.json")):
@@ -84,10 +73,10 @@ def test_ex2_starved_corrections():
     print("\ncorr episodes  seed  prior eval dist  HIL-SERL samples-to-threshold")
     for (n, seed), m in sorted(by.items()):
         print(
-            f"{n:>13}  {seed:>4}  {m['prior_eval_dist']:>15.4f}  "
+            f"{n:>13}  {seed:>4}  {m['prior_eval_metric']:>15.4f}  "
             f"{m['hil_steps_to_threshold']!s:>29}"
         )
-    deltas = [by[5, s]["prior_eval_dist"] - by[60, s]["prior_eval_dist"] for s in (0, 1)]
+    deltas = [by[5, s]["prior_eval_metric"] - by[60, s]["prior_eval_metric"] for s in (0, 1)]
     if all(d > 0.01 for d in deltas):
         prior = "worse"
     elif all(d < -0.01 for d in deltas):

@@ -3,7 +3,7 @@
     from hilserl.api import make_task, run
 
     def expert(obs): ...  # act(obs) -> action in [-1, 1]; at module level, so that it pickles
-    task = make_task("MyEnv-v0", expert, metric="dist", threshold=0.02)  # info["dist"]
+    task = make_task("MyEnv-v0", expert, metric="metric", threshold=0.02)  # info["metric"]
     metrics = run(task, out="runs/myenv", seed=0, smoke=True)  # flags: RunConfig's fields
 
 ``make_task`` checks env, expert and metric on one real step and raises one ``ValueError`` line
@@ -23,7 +23,7 @@ import numpy as np
 
 from hilserl.tasks.spec import Budgets, TaskSpec, resolve
 
-__all__ = ["Budgets", "TaskSpec", "make_task", "run"]
+__all__ = ["Budgets", "TaskSpec", "make_task", "run", "run_config"]
 
 
 class _Expert:
@@ -144,11 +144,18 @@ def run(task: TaskSpec | str, out: str | Path, seed: int = 0, config: str | None
     ``run("pusher_push", "runs/p")`` is the experiment ``hilserl run --env pusher_push`` runs."""
     from hilserl import tasks
     from hilserl.experiment import run as run_experiment
-    from hilserl.presets import config_from
+
+    return run_experiment(run_config(task, out, seed, config, **flags), task=tasks.get(task))
+
+
+def run_config(task: TaskSpec | str, out: str | Path, seed: int = 0, config: str | None = None,
+               **flags):  # fmt: skip
+    """The ``RunConfig`` that ``run`` runs (unresolved: ``run`` resolves it as the CLI does)."""
+    from hilserl import tasks
+    from hilserl.config.presets import config_from
 
     spec = tasks.get(task)
     if unknown := sorted({"env_id", "out", "seed"} & set(flags)):
         raise ValueError(f"give {', '.join(unknown)} as run()'s own arguments, not as flags")
     env_id = task if isinstance(task, str) else spec.env_id  # as given, as --env keeps it
-    cfg = config_from(config, **flags, env_id=env_id, out=str(out), seed=seed)
-    return run_experiment(cfg, task=spec)
+    return config_from(config, **flags, env_id=env_id, out=str(out), seed=seed)

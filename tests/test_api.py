@@ -29,7 +29,7 @@ def point_expert(obs):
 
 def point_spec(**kw) -> TaskSpec:
     """The point-goal task (also ``hilserl run --env tests.test_api:point_spec``)."""
-    kw = {"metric": "dist", "threshold": 0.05, "name": "point_goal"} | kw
+    kw = {"metric": "metric", "threshold": 0.05, "name": "point_goal"} | kw
     return make_task(te.ENV_ID, point_expert, entry_point=te.ENTRY_POINT,
                      max_episode_steps=te.HORIZON, **kw)  # fmt: skip
 
@@ -43,12 +43,12 @@ def serial(tmp_path_factory):
 def test_make_task_builds_a_checked_spec():
     task = point_spec()
     assert isinstance(task, TaskSpec) and task.radius_kwarg is None
-    assert task.progress == "dist" and task.budgets == Budgets()
+    assert task.progress == "metric" and task.budgets == Budgets()
     assert gym.registry[te.ENV_ID].max_episode_steps == te.HORIZON
     obs = np.array([0.0, 0.0, 0.05, -1.0], dtype=np.float32)
     back = pickle.loads(pickle.dumps(task))  # by reference: a spawned arm rebuilds it
     assert np.allclose(back.make_expert().act(obs), [0.5, -1.0])
-    assert make_task(te.ENV_ID, point_expert, metric="dist", threshold=0.05,
+    assert make_task(te.ENV_ID, point_expert, metric="metric", threshold=0.05,
                      budgets={"hil_steps": 7}).budgets.hil_steps == 7  # fmt: skip
 
 
@@ -57,8 +57,8 @@ def test_run_end_to_end(serial):
     assert m["task"] == "point_goal" and m["env_id"] == te.ENV_ID
     assert m["arms"] == ["hil", "scratch"] and set(m["curves"]) == {"hil", "scratch"}
     for curve in m["curves"].values():
-        assert curve["steps"][-1] == 200 and len(curve["dist"]) == len(curve["steps"])
-    assert m["expert_eval_dist"] < 1e-6 < m["random_eval_dist"]
+        assert curve["steps"][-1] == 200 and len(curve["metric"]) == len(curve["steps"])
+    assert m["expert_eval_metric"] < 1e-6 < m["random_eval_metric"]
     assert all((out / f).is_file() for f in FILES)
     assert json.loads((out / "metrics.json").read_text())["task"] == "point_goal"
     corr = safe_torch_load(out / "corrections.pt")
@@ -72,7 +72,7 @@ def test_parallel_arms_give_the_same_numbers(serial, tmp_path):
 
 
 def test_an_unpicklable_metric_falls_back_to_one_process(serial, tmp_path):
-    task = point_spec(metric=lambda info: info["dist"])
+    task = point_spec(metric=lambda info: info["metric"])
     with pytest.raises((pickle.PicklingError, AttributeError, TypeError)):
         pickle.dumps(task)
     m = run(task, tmp_path / "lambda", smoke=True, quiet=True, parallel_arms=True)
@@ -116,8 +116,8 @@ def test_reacher_through_the_api(tmp_path):
                      success_radius=0.01, name="reacher")  # fmt: skip
     m = run(task, tmp_path / "reacher", smoke=True, quiet=True, parallel_arms=False)
     corr = safe_torch_load(tmp_path / "reacher" / "corrections.pt")
-    assert float(corr["final_dist"].mean()) < 0.02 and bool(corr["success"].all())
-    assert m["task"] == "reacher" and m["expert_eval_dist"] < 0.02
+    assert float(corr["final_metric"].mean()) < 0.02 and bool(corr["success"].all())
+    assert m["task"] == "reacher" and m["expert_eval_metric"] < 0.02
     assert (tmp_path / "reacher" / "metrics.json").is_file()
 
 
@@ -131,7 +131,7 @@ def one_line(excinfo) -> str:
 def test_bad_metric_key():
     with pytest.raises(ValueError) as e:
         point_spec(metric="distance")
-    assert "'distance'" in one_line(e) and "dist" in one_line(e)
+    assert "'distance'" in one_line(e) and "metric" in one_line(e)
 
 
 @pytest.mark.parametrize(
@@ -149,12 +149,12 @@ def test_bad_tasks(kw, match):
     if args["env_id"] == "Pendulum-v1":
         args["expert"] = lambda obs: np.zeros(1)
     with pytest.raises(ValueError, match=match) as e:
-        make_task(args.pop("env_id"), args.pop("expert"), metric="dist", threshold=0.05, **args)
+        make_task(args.pop("env_id"), args.pop("expert"), metric="metric", threshold=0.05, **args)
     one_line(e)
 
 
 def test_a_failed_check_leaves_no_registration():
-    env_id, kw = "thirdparty/PointGoalFixed-v0", {"metric": "dist", "threshold": 0.05}
+    env_id, kw = "thirdparty/PointGoalFixed-v0", {"metric": "metric", "threshold": 0.05}
     with pytest.raises(ValueError, match="time limit"):
         make_task(env_id, point_expert, entry_point=te.ENTRY_POINT, **kw)
     assert env_id not in gym.registry  # so the corrected call registers it afresh

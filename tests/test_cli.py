@@ -9,11 +9,12 @@ import torch
 from hilserl.core.io import safe_torch_load
 
 METRIC_KEYS = {
-    "threshold", "corr_episodes", "prior_eval_dist", "prior_success_rate",
-    "hil_steps_to_threshold", "scratch_steps_to_threshold", "hil_best_dist", "scratch_best_dist",
+    "threshold", "corr_episodes", "prior_eval_metric", "prior_success_rate",
+    "hil_steps_to_threshold", "scratch_steps_to_threshold", "hil_best_metric",
+    "scratch_best_metric",
     "hil_success_rate", "scratch_success_rate", "diff_ci_lo", "diff_ci_hi", "gap_significant",
-    "curves", "n_pooled", "seed", "wall_clock", "hil_final_dist", "hil_final_success_rate",
-    "scratch_final_dist", "scratch_final_success_rate",
+    "curves", "n_pooled", "seed", "wall_clock", "hil_final_metric", "hil_final_success_rate",
+    "scratch_final_metric", "scratch_final_success_rate",
 }  # fmt: skip
 
 
@@ -57,7 +58,7 @@ def test_run_smoke_artefacts(smoke_run):
     m = json.loads((out / "metrics.json").read_text())
     assert set(m) >= METRIC_KEYS
     assert m["curves"]["hil"]["steps"][0] == 0 and m["curves"]["hil"]["steps"][-1] == 200
-    assert m["curves"]["hil"]["dist"][0] == pytest.approx(m["prior_eval_dist"])
+    assert m["curves"]["hil"]["metric"][0] == pytest.approx(m["prior_eval_metric"])
     assert 0 <= m["hil_success_rate"] <= 1 and m["diff_ci_lo"] <= m["diff_ci_hi"]
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["smoke"] is True and cfg["seed"] == 0

@@ -63,7 +63,7 @@ CASES = [
     (["run", "--utd", "1000000000"], "--utd must be"),
     (["run", "--hidden", *["4096"] * 8, "--n-critics", "64"], "this run needs about"),
     (["run", "--torch-threads", "100000"], "--torch-threads must be"),
-    (["run", "--activation", "sparkle"], "--activation must be"),
+    (["run", "--activation", "sparkle"], "--activation: invalid choice"),
     (["run", "--device", "cuda:abc"], "--device must be"),
     (["run", "--arms", ""], "--arms must name"),
     (["run", "--env", "Reacher-v5"], "unknown task"),
@@ -161,12 +161,12 @@ def test_report_refuses_to_pool_unlike_runs_and_nan(finished, tmp_path):
         (a / "metrics.json")
         .read_text()
         .replace(
-            f'"hil_best_dist": {json.loads((a / "metrics.json").read_text())["hil_best_dist"]}',
-            '"hil_best_dist": NaN',
+            f'"hil_best_metric": {json.loads((a / "metrics.json").read_text())["hil_best_metric"]}',
+            '"hil_best_metric": NaN',
         )
     )
     (a / "metrics.json").write_text(text)
-    one_line_error(cli("report", tmp_path / "runs"), 2, "hil_best_dist")
+    one_line_error(cli("report", tmp_path / "runs"), 2, "hil_best_metric")
 
 
 def test_every_numeric_run_flag_declares_a_domain():
@@ -186,19 +186,10 @@ def test_every_numeric_run_flag_declares_a_domain():
 def test_no_process_left_after_sigkill_of_a_run(tmp_path):
     """A run's scratch worker exits when its parent is SIGKILLed."""
     out = tmp_path / "k"
+    cmd = [*CLI, "run", "--smoke", "--quiet", "--out", str(out), "--scratch-steps", "3000",
+           "--eval-interval", "100"]  # fmt: skip
     proc = subprocess.Popen(
-        [
-            *CLI,
-            "run",
-            "--smoke",
-            "--quiet",
-            "--out",
-            str(out),
-            "--scratch-steps",
-            "3000",
-            "--eval-interval",
-            "100",
-        ],  # fmt: skip
+        cmd,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
@@ -211,24 +202,10 @@ def test_no_process_left_after_sigkill_of_a_run(tmp_path):
 
 
 def _sweep_proc(out: Path) -> subprocess.Popen:
+    cmd = [*CLI, "sweep", "--seeds", "5", "6", "--workers", "2", "--out", str(out), "--smoke",
+           "--quiet", "--scratch-steps", "2000", "--eval-interval", "100"]  # fmt: skip
     return subprocess.Popen(
-        [
-            *CLI,
-            "sweep",
-            "--seeds",
-            "5",
-            "6",
-            "--workers",
-            "2",
-            "--out",
-            str(out),
-            "--smoke",
-            "--quiet",
-            "--scratch-steps",
-            "2000",
-            "--eval-interval",
-            "100",
-        ],  # fmt: skip
+        cmd,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,

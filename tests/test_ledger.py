@@ -28,21 +28,21 @@ def fake_metrics(seed, **overrides):
     metrics = {
         "seed": seed, "env_id": "hilserl/PusherReach-v0", "threshold": 0.10,
         "success_radius": 0.05, "corr_episodes": 60, "n_pooled": N,
-        "random_eval_dist": 0.176, "expert_eval_dist": 0.002,
-        "prior_eval_dist": prior, "prior_success_rate": k_prior / N, "prior_successes": k_prior,
+        "random_eval_metric": 0.176, "expert_eval_metric": 0.002,
+        "prior_eval_metric": prior, "prior_success_rate": k_prior / N, "prior_successes": k_prior,
         "hil_steps_to_threshold": 0, "scratch_steps_to_threshold": scratch_steps,
-        "hil_best_dist": prior + 0.004, "hil_best_step": 5_000,
+        "hil_best_metric": prior + 0.004, "hil_best_step": 5_000,
         "hil_success_rate": 0.99, "hil_successes": k_hil,  # wrong rate on purpose: not trusted
-        "scratch_best_dist": 0.086, "scratch_best_step": 15_000,
+        "scratch_best_metric": 0.086, "scratch_best_step": 15_000,
         "scratch_success_rate": k_scratch / N, "scratch_successes": k_scratch,
-        "hil_final_dist": 0.070, "hil_final_success_rate": 9 / N, "hil_final_successes": 9,
-        "scratch_final_dist": 0.090, "scratch_final_success_rate": 2 / N,
+        "hil_final_metric": 0.070, "hil_final_success_rate": 9 / N, "hil_final_successes": 9,
+        "scratch_final_metric": 0.090, "scratch_final_success_rate": 2 / N,
         "scratch_final_successes": 2,
         "diff_ci_lo": -0.9, "diff_ci_hi": 0.9, "gap_significant": False,  # wrong: not trusted
         "curves": {
-            "hil": {"steps": steps, "dist": [prior, 0.065, 0.07, 0.07],
+            "hil": {"steps": steps, "metric": [prior, 0.065, 0.07, 0.07],
                     "success_rate": [0.3, 0.37, 0.3, 0.3]},
-            "scratch": {"steps": steps, "dist": [0.18, 0.12, 0.095, 0.086],
+            "scratch": {"steps": steps, "metric": [0.18, 0.12, 0.095, 0.086],
                         "success_rate": [0.0, 0.03, 0.07, 0.1]},
         },
         "wall_clock": {"corrections": 1.0, "prior": 20.0, "hil": 200.0, "scratch": 190.0,
@@ -89,9 +89,9 @@ def test_rows_use_wilson_from_counts(ledger):
     assert hil0["final_successes"] == 9
     assert (hil0["final_ci_lo"], hil0["final_ci_hi"]) == wilson_interval(9, 30)
     assert rows[0, "prior"]["steps_to_threshold"] == 0  # 0.061 < 0.10
-    assert rows[0, "prior"]["final_dist"] == rows[0, "prior"]["best_dist"] == 0.061
-    prior_test = build_ledger([fake_metrics(0, prior_test_dist=0.058)])["groups"][0]["rows"][0]
-    assert (prior_test["best_dist"], prior_test["final_dist"]) == (0.061, 0.058)
+    assert rows[0, "prior"]["final_metric"] == rows[0, "prior"]["best_metric"] == 0.061
+    prior_test = build_ledger([fake_metrics(0, prior_test_metric=0.058)])["groups"][0]["rows"][0]
+    assert (prior_test["best_metric"], prior_test["final_metric"]) == (0.061, 0.058)
     assert rows[1, "scratch"]["steps_to_threshold"] == 11_000
 
 
@@ -103,7 +103,7 @@ def test_ablation_pools_counts(ledger):
     assert (ablation["scratch"]["ci_lo"], ablation["scratch"]["ci_hi"]) == (lo, hi)
     assert ablation["scratch"]["median_steps_to_threshold"] == 10_000
     assert ablation["prior"]["median_steps_to_threshold"] == 0
-    assert ablation["prior"]["mean_best_dist"] == pytest.approx((0.061 + 0.074 + 0.069) / 3)
+    assert ablation["prior"]["mean_best_metric"] == pytest.approx((0.061 + 0.074 + 0.069) / 3)
 
 
 def test_summary_line(ledger):
@@ -117,7 +117,7 @@ def test_summary_counts_a_seed_that_never_clears():
     runs = [
         fake_metrics(0, hil_steps_to_threshold=0),
         fake_metrics(1, hil_steps_to_threshold=500, scratch_steps_to_threshold=None),
-        fake_metrics(2, scratch_steps_to_threshold=12_000, prior_eval_dist=0.12),
+        fake_metrics(2, scratch_steps_to_threshold=12_000, prior_eval_metric=0.12),
     ]
     (group,) = build_ledger(runs)["groups"]
     # scratch steps {10,000, never, 12,000}: "never" sorts last, so the median is 12,000

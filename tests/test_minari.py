@@ -70,7 +70,7 @@ def test_refuses_to_overwrite(reach, exported):
 
 
 def test_shape_mismatch(exported):
-    point = make_task(te.ENV_ID, lambda obs: obs[2:4], metric="dist", threshold=0.05,
+    point = make_task(te.ENV_ID, lambda obs: obs[2:4], metric="metric", threshold=0.05,
                       entry_point=te.ENTRY_POINT, max_episode_steps=te.HORIZON)  # fmt: skip
     with pytest.raises(ValueError, match=r"has observations \(10,\) .* has \(4,\)") as e:
         load_corrections(DATASET, point, root=exported[1])

@@ -119,7 +119,7 @@ def test_push_runs_its_recommended_preset_and_given_flags_win():
 
 def test_the_preset_flags_reproduce_the_preset():
     """The docs' `hilserl run --env push ...flags` line gives the preset exactly."""
-    from hilserl.presets import preset_flags
+    from hilserl.config.presets import preset_flags
 
     spec = tasks.get("pusher_push")
     given = _parse("run", "--env", "pusher_push", "--preset", "reference", *preset_flags(spec))
@@ -150,14 +150,14 @@ def test_ledger_of_runs_with_one_arm(tmp_path):
     """An ablation that ran HIL-SERL only (--arms hil) has a ledger without invented rows."""
     from eval.ledger import build_ledger, to_terminal
 
-    curve = {"steps": [0, 100, 200], "dist": [0.1, 0.08, 0.06], "success_rate": [0.2, 0.3, 0.5],
+    curve = {"steps": [0, 100, 200], "metric": [0.1, 0.08, 0.06], "success_rate": [0.2, 0.3, 0.5],
              "interventions": [0, 10, 15]}  # fmt: skip
     run = {"seed": 0, "env_id": "hilserl/PusherPush-v0", "threshold": 0.05,
            "success_radius": 0.05, "n_pooled": 30, "hil_steps": 200, "scratch_steps": 200,
-           "corr_episodes": 60, "prior_eval_dist": 0.1, "prior_test_dist": 0.1,
+           "corr_episodes": 60, "prior_eval_metric": 0.1, "prior_test_metric": 0.1,
            "prior_successes": 6, "curves": {"hil": curve}, "eval_interval": 100,
-           "hil_steps_to_threshold": None, "hil_best_dist": 0.06, "hil_best_step": 200,
-           "hil_final_dist": 0.06, "hil_successes": 15, "hil_final_successes": 15,
+           "hil_steps_to_threshold": None, "hil_best_metric": 0.06, "hil_best_step": 200,
+           "hil_final_metric": 0.06, "hil_successes": 15, "hil_final_successes": 15,
            "arm_settings": {"hil": "UTD 4, interventions"}}  # fmt: skip
     ledger = build_ledger([run])
     g = ledger["groups"][0]

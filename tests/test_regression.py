@@ -23,7 +23,7 @@ def test_awac_prior_clears_the_threshold_with_zero_online_samples():
     actor, *_ = build_prior(cfg, Dims.of(spec), corr)
     r = Evaluator(spec, seeds["validation"], cfg.success_radius)(TorchPolicy(actor))
     assert r.n == 30
-    assert r.mean_dist < cfg.threshold
+    assert r.mean_metric < cfg.threshold
 
 
 def test_readme_recommended_lines_match_the_task_specs():
@@ -32,7 +32,7 @@ def test_readme_recommended_lines_match_the_task_specs():
     from pathlib import Path
 
     from hilserl import tasks
-    from hilserl.presets import preset_flags
+    from hilserl.config.presets import preset_flags
 
     # the lines live on the task pages (docs/tasks/<task>.md); read the README and every page
     root = Path(__file__).resolve().parents[1]
@@ -55,15 +55,16 @@ def test_recommended_setting_never_collapses_on_seed_0(tmp_path):
     of the online policy rises to the threshold, and it ends at least as good as the prior."""
     from hilserl import tasks
     from hilserl.cli import _config, build_parser
+    from hilserl.config.presets import preset_flags
     from hilserl.experiment import run
 
     ns = build_parser().parse_args(
-        ["run", *tasks.get("pusher_reach").recommended, "--seed", "0", "--arms", "hil",
+        ["run", *preset_flags(tasks.get("pusher_reach")), "--seed", "0", "--arms", "hil",
          "--hil-steps", "2000", "--eval-interval", "500", "--out", str(tmp_path / "rec"), "--quiet"]
     )  # fmt: skip
     m = run(_config(RunConfig, ns))
     curve = m["curves"]["hil"]
     assert curve["steps"] == [0, 500, 1000, 1500, 2000]
-    assert max(curve["dist"]) < m["threshold"], curve["dist"]
+    assert max(curve["metric"]) < m["threshold"], curve["metric"]
     assert m["hil_steps_to_threshold"] == 0
     assert m["hil_final_successes"] >= m["prior_successes"]

@@ -8,20 +8,8 @@ import pytest
 
 
 def sweep(out, *args):
-    cmd = [
-        sys.executable,
-        "-m",
-        "hilserl.cli",
-        "sweep",
-        "--seeds",
-        "5",
-        "6",
-        "--out",
-        str(out),
-        "--smoke",
-        "--quiet",
-        *args,
-    ]
+    cmd = [sys.executable, "-m", "hilserl.cli", "sweep", "--seeds", "5", "6", "--out", str(out),
+           "--smoke", "--quiet", *args]  # fmt: skip
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     return p.stdout

@@ -118,11 +118,11 @@ def test_expert_clears_the_threshold_and_random_matches_its_calibration(spec):
     seeds = range(UNSEEN + 100, UNSEEN + 160)
     ev = Evaluator(spec, seeds)
     expert = ev(spec.make_expert())
-    assert expert.mean_dist < spec.threshold and expert.success_rate >= 0.95
+    assert expert.mean_metric < spec.threshold and expert.success_rate >= 0.95
     rand = ev(RandomPolicy(2, seed=0))
     ev.close()
-    assert rand.mean_dist > spec.threshold
-    assert rand.mean_dist == pytest.approx(spec.calibration["random_final"], rel=0.15)
+    assert rand.mean_metric > spec.threshold
+    assert rand.mean_metric == pytest.approx(spec.calibration["random_final"], rel=0.15)
 
 
 def _spec_in_child(ref: str, spec_bytes: bytes) -> tuple:

@@ -1,7 +1,7 @@
 """A tiny third-party gymnasium env for tests/test_api.py, importable by spawned workers as
 ``tests.thirdparty_env`` (the repository root is on ``sys.path``): a 2-D point mass that moves
 towards a goal. Observation ``(pos, goal - pos)``, action a velocity in ``[-1, 1]^2``,
-``info["dist"]`` the distance to the goal; registered by ``hilserl.api.make_task`` through its
+``info["metric"]`` the distance to the goal; registered by ``hilserl.api.make_task`` through its
 ``entry_point`` with a 30-step time limit."""
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ class PointGoalEnv(gym.Env):
         return np.concatenate([self.pos, self.goal - self.pos]).astype(np.float32)
 
     def _info(self) -> dict:
-        return {"dist": float(np.linalg.norm(self.goal - self.pos))}
+        return {"metric": float(np.linalg.norm(self.goal - self.pos))}
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
@@ -40,4 +40,4 @@ class PointGoalEnv(gym.Env):
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         self.pos = np.clip(self.pos + SPEED * a, -1.0, 1.0)
         info = self._info()
-        return self._obs(), -info["dist"], False, False, info
+        return self._obs(), -info["metric"], False, False, info

@@ -28,24 +28,24 @@ class PolicyError(ValueError):
 
 @dataclass
 class EvalResult:
-    final_dist: np.ndarray  # (N,) the task's metric at each episode's last step
+    final_metric: np.ndarray  # (N,) the task's metric at each episode's last step
     returns: np.ndarray  # (N,)
     success_radius: float
     success: np.ndarray | None = None  # (N,) bool, the task's success; None: metric < radius
 
     @property
-    def mean_dist(self) -> float:
-        return float(self.final_dist.mean())
+    def mean_metric(self) -> float:
+        return float(self.final_metric.mean())
 
     @property
     def successes(self) -> int:
         if self.success is not None:
             return int(self.success.sum())
-        return int((self.final_dist < self.success_radius).sum())
+        return int((self.final_metric < self.success_radius).sum())
 
     @property
     def n(self) -> int:
-        return int(self.final_dist.size)
+        return int(self.final_metric.size)
 
     @property
     def success_rate(self) -> float:

@@ -29,7 +29,7 @@ def baseline(cfg: BaselineConfig, chunk: int = 100) -> dict:
         ev = Evaluator(spec, seeds, radius)
         r = ev(policy)
         ev.close()
-        dists.append(r.final_dist)
+        dists.append(r.final_metric)
         rets.append(r.returns)
         wins.append(r.success)
     d, ret, win = np.concatenate(dists), np.concatenate(rets), np.concatenate(wins)

@@ -11,14 +11,13 @@ import torch
 from hilserl.config import RunConfig
 from hilserl.core.seeding import stream_seed, torch_gen
 from hilserl.core.system import resolve_precision
+from hilserl.experiment.corrections import COLUMNS
 from hilserl.experiment.errors import NumericalFault
 from hilserl.learners.awac import AWACConfig, train_prior
 from hilserl.learners.nets import Actor, EnsembleCritic
 from hilserl.learners.replay import Replay
 from hilserl.learners.sac import SACConfig
 from hilserl.tasks import TaskSpec
-
-COLUMNS = ("obs", "action", "reward", "next_obs", "terminated", "truncated")
 
 
 @dataclass(frozen=True)

@@ -1,13 +1,45 @@
 """Corrections: full expert episodes on the task, one distinct reproducible seed each (or a
-Minari dataset's episodes)."""
+Minari dataset's episodes), in one schema that ``corrections.pt``, the replay and the Minari
+import and export all use: per-step ``COLUMNS`` (float32, one row per transition) and per-episode
+``EPISODE_KEYS``; with ``labels``, a per-step ``label`` (a success classifier's positives)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import torch
 
-from hilserl.experiment.build import COLUMNS
+from hilserl.core.io import RunFileError
 from hilserl.tasks import TaskSpec
+
+COLUMNS = ("obs", "action", "reward", "next_obs", "terminated", "truncated")
+EPISODE_KEYS = ("episode_return", "final_metric", "success", "seeds")
+_RENAMED = {"final_dist": "final_metric"}  # the names corrections.pt files had before
+
+
+def corrections_dict(cols: dict, returns, finals, wins, seeds) -> dict:
+    """The schema from columns (each a list of per-step arrays) and per-episode lists."""
+    out = {k: torch.as_tensor(np.asarray(cols[k]), dtype=torch.float32) for k in COLUMNS}
+    out["episode_return"] = torch.tensor(returns, dtype=torch.float64)
+    out["final_metric"] = torch.tensor(finals, dtype=torch.float64)
+    out["success"] = torch.tensor(wins, dtype=torch.bool)
+    out["seeds"] = torch.tensor(list(seeds), dtype=torch.int64)
+    return out
+
+
+def check_corrections(corr, path: Path) -> dict:
+    """A loaded corrections.pt, in today's names: every column, one row count, finite values."""
+    if not isinstance(corr, dict):
+        raise RunFileError(f"{path} does not hold corrections")
+    corr = {_RENAMED.get(k, k): v for k, v in corr.items()}
+    missing = [k for k in (*COLUMNS, "episode_return", "final_metric") if k not in corr]
+    if missing:
+        raise RunFileError(f"{path} lacks {', '.join(missing)}; rerun with --force")
+    rows = {int(corr[k].shape[0]) for k in COLUMNS}
+    if len(rows) != 1 or not all(torch.isfinite(corr[k]).all() for k in COLUMNS):
+        raise RunFileError(f"{path}: columns of different lengths or non-finite values")
+    return corr
 
 
 def collect_corrections(
@@ -36,11 +68,7 @@ def collect_corrections(
         finals.append(spec.read_metric(info))
         wins.append(spec.read_success(info, success_radius))
     env.close()
-    out = {k: torch.as_tensor(np.asarray(v), dtype=torch.float32) for k, v in cols.items()}
-    out["episode_return"] = torch.tensor(returns, dtype=torch.float64)
-    out["final_dist"] = torch.tensor(finals, dtype=torch.float64)
-    out["success"] = torch.tensor(wins, dtype=torch.bool)
-    out["seeds"] = torch.tensor(list(seeds), dtype=torch.int64)
+    out = corrections_dict(cols, returns, finals, wins, seeds)
     if labels:
         out["label"] = torch.tensor(step_wins, dtype=torch.bool)
     return out

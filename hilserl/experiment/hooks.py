@@ -54,7 +54,7 @@ class Hooks:
     ) -> None:
         if self.rec is not None:
             rate = r.success_rate if success_rate is None else success_rate
-            self.rec.log_eval(arm, step, r.mean_dist, rate)
+            self.rec.log_eval(arm, step, r.mean_metric, rate)
             if diag:
                 self.rec.log_diag(arm, step, diag)
 

@@ -7,9 +7,31 @@ from hilserl.config import ARMS
 from hilserl.core.evaluate import EvalResult
 from hilserl.experiment.arms import KINDS, arm_config
 
+# 2: "dist" became "metric" in every key (a task's graded metric can be anything)
+SCHEMA = 2
+
+
+def upgrade(m: dict) -> dict:
+    """A metrics.json of any schema, in today's: schema 1 files get their keys renamed."""
+    if m.get("schema", 1) >= SCHEMA:
+        return m
+
+    def fix(d):
+        if isinstance(d, dict):
+            return {("metric" if k == "dist" else k.replace("_dist", "_metric")): fix(v)
+                    for k, v in d.items()}  # fmt: skip
+        return d
+
+    return fix(m) | {"schema": SCHEMA}
+
 
 def eval_dict(r: EvalResult) -> dict:
-    return {"dist": r.mean_dist, "success_rate": r.success_rate, "successes": r.successes, "n": r.n}
+    return {
+        "metric": r.mean_metric,
+        "success_rate": r.success_rate,
+        "successes": r.successes,
+        "n": r.n,
+    }
 
 
 def arm_settings(cfg, arm: str) -> str:
@@ -46,6 +68,7 @@ def build_metrics(
 ) -> dict:
     thr = cfg.threshold
     m = {
+        "schema": SCHEMA,
         "seed": cfg.seed,
         "env_id": cfg.env_id,
         "threshold": thr,
@@ -57,10 +80,10 @@ def build_metrics(
         "hil_steps": cfg.hil_steps,
         "eval_interval": cfg.eval_interval,
         "scratch_steps": cfg.scratch_steps,
-        "random_eval_dist": random_val.mean_dist,
-        "expert_eval_dist": expert_val.mean_dist,
-        "prior_eval_dist": prior_val.mean_dist,
-        "prior_test_dist": tests["prior"]["dist"],
+        "random_eval_metric": random_val.mean_metric,
+        "expert_eval_metric": expert_val.mean_metric,
+        "prior_eval_metric": prior_val.mean_metric,
+        "prior_test_metric": tests["prior"]["metric"],
         "prior_success_rate": tests["prior"]["success_rate"],
         "prior_successes": tests["prior"]["successes"],
         "arms": list(results),
@@ -81,34 +104,36 @@ def build_metrics(
     k_prior, n = tests["prior"]["successes"], tests["prior"]["n"]
     for arm in ARMS:
         if arm not in results:  # arm not run (--arms): its figures are absent, not invented
-            m |= {f"{arm}_{k}": None for k in ("steps_to_threshold", "best_dist", "best_step",
-                  "success_rate", "successes", "final_dist", "final_success_rate",
-                  "final_successes", "online_best_dist", "online_max_dist")}  # fmt: skip
+            m |= {f"{arm}_{k}": None for k in ("steps_to_threshold", "best_metric", "best_step",
+                  "success_rate", "successes", "final_metric", "final_success_rate",
+                  "final_successes", "online_best_metric", "online_max_metric")}  # fmt: skip
             continue
         r = results[arm]
         b, f, o = tests[f"{arm}_best"], tests[f"{arm}_final"], tests[f"{arm}_online"]
-        online = [d for s, d in zip(r.curve["steps"], r.curve["dist"], strict=True) if s > 0]
+        online = [d for s, d in zip(r.curve["steps"], r.curve["metric"], strict=True) if s > 0]
         f_lo, f_hi = newcombe_diff_interval(f["successes"], n, k_prior, n)
         o_lo, o_hi = newcombe_diff_interval(o["successes"], n, k_prior, n)
         m |= {
-            f"{arm}_steps_to_threshold": steps_to_threshold(r.curve["steps"], r.curve["dist"], thr),
+            f"{arm}_steps_to_threshold": steps_to_threshold(
+                r.curve["steps"], r.curve["metric"], thr
+            ),
             f"{arm}_online_best_step": r.online_best_step,
             f"{arm}_online_successes": o["successes"],
             f"{arm}_online_success_rate": o["success_rate"],
-            f"{arm}_online_test_dist": o["dist"],
+            f"{arm}_online_test_metric": o["metric"],
             # the online policy against the prior alone: does fine-tuning improve it?
             f"{arm}_final_vs_prior_ci": [f_lo, f_hi],
             f"{arm}_online_vs_prior_ci": [o_lo, o_hi],
-            f"{arm}_best_dist": r.best_dist,
+            f"{arm}_best_metric": r.best_metric,
             f"{arm}_best_step": r.best_step,
-            f"{arm}_test_dist": b["dist"],
+            f"{arm}_test_metric": b["metric"],
             f"{arm}_success_rate": b["success_rate"],
             f"{arm}_successes": b["successes"],
-            f"{arm}_final_dist": f["dist"],
+            f"{arm}_final_metric": f["metric"],
             f"{arm}_final_success_rate": f["success_rate"],
             f"{arm}_final_successes": f["successes"],
-            f"{arm}_online_best_dist": min(online) if online else None,
-            f"{arm}_online_max_dist": max(online) if online else None,
+            f"{arm}_online_best_metric": min(online) if online else None,
+            f"{arm}_online_max_metric": max(online) if online else None,
         }
     if "hil" in results and "scratch" in results:
         lo, hi = newcombe_diff_interval(m["hil_successes"], n, m["scratch_successes"], n)

@@ -72,7 +72,7 @@ def train_arm(arm: Arm, evaluator: Evaluator, hooks) -> ArmResult:
             st.evaluate(step)
             st.save(step, obs, False)
             bar.update(step - bar.n)
-            bar.set_postfix(dist=f"{st.res.curve['dist'][-1]:.3f}")
+            bar.set_postfix(metric=f"{st.res.curve['metric'][-1]:.3f}")
         if step in cfg.save_at:
             st.save_budget(step)
     bar.close()
@@ -159,7 +159,7 @@ class ArmState:
         r = self.evaluator(TorchPolicy(self.arm.sac.actor))
         c, res = self.res.curve, self.res
         c["steps"].append(step)
-        c["dist"].append(r.mean_dist)
+        c["metric"].append(r.mean_metric)
         c["success_rate"].append(r.success_rate)
         c["interventions"].append(res.interventions)
         c.setdefault("episodes", []).append(res.episodes)
@@ -167,7 +167,7 @@ class ArmState:
         means = self.meter.flush(res.diag, step)
         if self.audit is not None:
             self.audit.flush(res.reward_audit, step)
-        self.tracker.observe(step, r.mean_dist, self.arm.sac.actor)
+        self.tracker.observe(step, r.mean_metric, self.arm.sac.actor)
         self.hooks.on_eval(self.arm.name, step, r, diag=means)
 
     def save_budget(self, step: int) -> None:
@@ -228,7 +228,7 @@ class ArmState:
             if "iv_log" in snap:
                 self.iv_log = {k: list(v.numpy()) for k, v in snap["iv_log"].items()}
             self.ep_iv = bool(snap["ep_iv"])
-            self.res = ArmResult(**snap["result"])
+            self.res = ArmResult.from_snapshot(snap["result"])
             self.tracker = CheckpointTracker(self.res)
             self.step, self.done = int(snap["step"]), bool(snap["done"])
             check_state_finite(arm.sac, path)

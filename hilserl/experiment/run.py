@@ -31,7 +31,7 @@ from hilserl.experiment.build import (
     check_memory,
     make_nets,
 )
-from hilserl.experiment.corrections import corrections_for
+from hilserl.experiment.corrections import check_corrections, corrections_for
 from hilserl.experiment.errors import Interrupted
 from hilserl.experiment.hooks import Hooks
 from hilserl.experiment.metrics import build_metrics, eval_dict
@@ -39,7 +39,6 @@ from hilserl.experiment.online import train_arm
 from hilserl.experiment.snapshot import (
     CONFIG,
     METRICS,
-    check_corrections,
     check_fingerprint,
     clear_for_force,
     damaged,
@@ -212,7 +211,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
         say(summary_line(stage.info))
     prior_val, prior_test = val(TorchPolicy(prior[0])), test(TorchPolicy(prior[0]))
     say(
-        f"prior: eval {prior_val.mean_dist:.4f}, test success {prior_test.successes}/"
+        f"prior: eval {prior_val.mean_metric:.4f}, test success {prior_test.successes}/"
         f"{prior_test.n} (AWAC, {cfg.prior_steps} steps, {wall['prior']:.1f} s)"
     )
 
@@ -276,7 +275,7 @@ def _corrections(cfg: RunConfig, spec: TaskSpec, seeds, out: Path, wall: dict) -
         corr = safe_torch_load(corr_path)
         check_fingerprint(corr, cfg, corr_path)
         corr.pop("fingerprint")
-        check_corrections(corr, corr_path)
+        corr = check_corrections(corr, corr_path)
     else:
         corr = corrections_for(cfg, spec, seeds)
         atomic_torch_save(corr_path, corr | {"fingerprint": fingerprint(cfg)})
@@ -285,7 +284,7 @@ def _corrections(cfg: RunConfig, spec: TaskSpec, seeds, out: Path, wall: dict) -
         f"corrections: {cfg.corr_episodes} episodes, {corr['obs'].shape[0]} transitions, expert "
         f"return {float(corr['episode_return'].mean()):.3f}, final "
         f"{spec.metric if isinstance(spec.metric, str) else 'metric'} "
-        f"{float(corr['final_dist'].mean()):.4f}"
+        f"{float(corr['final_metric'].mean()):.4f}"
     )
     return corr
 
@@ -294,7 +293,7 @@ def _replay_curve(name: str, r: ArmResult, hooks: Hooks) -> None:
     """The curve of an arm that ran in another process, through this process's hooks."""
     curve, diag = r.curve, r.diag
     at = {s: i for i, s in enumerate(diag["steps"])}
-    for s, d, sr in zip(curve["steps"], curve["dist"], curve["success_rate"], strict=True):
+    for s, d, sr in zip(curve["steps"], curve["metric"], curve["success_rate"], strict=True):
         dg = {k: v[at[s]] for k, v in diag.items() if k != "steps"} if s in at else None
         hooks.on_eval(name, s, EvalResult(np.array([d]), np.zeros(1), 1.0), sr, dg)
 

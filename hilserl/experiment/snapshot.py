@@ -156,21 +156,3 @@ def check_state_finite(sac, path: Path) -> None:
         for key, t in module.state_dict().items():
             if t.is_floating_point() and not torch.isfinite(t).all():
                 raise RunFileError(f"{path}: non-finite {name} weights ({key}); rerun with --force")
-
-
-CORRECTION_KEYS = ("obs", "action", "reward", "next_obs", "terminated", "truncated",
-                   "episode_return", "final_dist")  # fmt: skip
-
-
-def check_corrections(corr, path: Path) -> None:
-    """corrections.pt holds every column, one row count, finite values."""
-    import torch
-
-    if not isinstance(corr, dict):
-        raise RunFileError(f"{path} does not hold corrections")
-    missing = [k for k in CORRECTION_KEYS if k not in corr]
-    if missing:
-        raise RunFileError(f"{path} lacks {', '.join(missing)}; rerun with --force")
-    rows = {int(corr[k].shape[0]) for k in CORRECTION_KEYS[:6]}
-    if len(rows) != 1 or not all(torch.isfinite(corr[k]).all() for k in CORRECTION_KEYS[:6]):
-        raise RunFileError(f"{path}: columns of different lengths or non-finite values")

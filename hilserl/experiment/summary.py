@@ -23,7 +23,7 @@ def format_summary(m: dict) -> str:
             return f"  {name:<24}(not run)"
         return (
             f"  {name:<24}{succ(m[f'{arm}_successes']):<28}"
-            f"{m[f'{arm}_best_dist']:>10.4f}{m[f'{arm}_final_dist']:>12.4f}"
+            f"{m[f'{arm}_best_metric']:>10.4f}{m[f'{arm}_final_metric']:>12.4f}"
         )
 
     def ci(key):
@@ -44,19 +44,19 @@ def format_summary(m: dict) -> str:
         if m["hil_successes"] is None
         else f"  HIL-SERL online policy vs prior alone: final {ci('hil_final_vs_prior_ci')}, "
         f"best after step 0 {ci('hil_online_vs_prior_ci')}; worst online eval "
-        f"{m['hil_online_max_dist']:.4f} m"
+        f"{m['hil_online_max_metric']:.4f} m"
     )
     lines = [
         f"headline (seed {m['seed']}, threshold {m['threshold']:.2f} m): samples-to-threshold "
         f"HIL-SERL {sts(m['hil_steps_to_threshold'], 'hil')}, "
         f"scratch {sts(m['scratch_steps_to_threshold'], 'scratch')}",
-        f"random policy {m['random_eval_dist']:.3f} m, expert {m['expert_eval_dist']:.4f} m "
+        f"random policy {m['random_eval_metric']:.3f} m, expert {m['expert_eval_metric']:.4f} m "
         f"(validation seeds)",
         "",
         f"ablation (success at {m['success_radius']:.2f} m on {n} test seeds, Wilson 95% CI)",
         f"  {'arm':<24}{'success':<28}{'best dist':>10}{'final dist':>12}",
         f"  {'prior alone (0 online)':<24}{succ(m['prior_successes']):<28}"
-        f"{m['prior_eval_dist']:>10.4f}{m['prior_test_dist']:>12.4f}",
+        f"{m['prior_eval_metric']:>10.4f}{m['prior_test_metric']:>12.4f}",
         row("scratch", "scratch"),
         row("HIL-SERL", "hil"),
         "  final online policy success: "

@@ -23,12 +23,14 @@ class ArmResult:
     """One arm's record (its fields are the snapshot's ``result``: keep them readable)."""
 
     curve: dict = field(
-        default_factory=lambda: {"steps": [], "dist": [], "success_rate": [], "interventions": []}
+        default_factory=lambda: {"steps": [], "metric": [], "success_rate": [], "interventions": []}
     )
-    best_dist: float = float("inf")
+    best_metric: float = float("inf")
     best_step: int = -1
     best_actor: dict | None = None
-    online_best_dist: float = float("inf")  # best after step 0: the online policy, never the prior
+    online_best_metric: float = float(
+        "inf"
+    )  # best after step 0: the online policy, never the prior
     online_best_step: int = -1
     online_best_actor: dict | None = None
     final_actor: dict | None = None
@@ -42,6 +44,13 @@ class ArmResult:
     wall: float = 0.0
     audit: dict | None = None  # the audit's final state (totals, online mistakes); not snapshotted
 
+    @classmethod
+    def from_snapshot(cls, d: dict) -> ArmResult:
+        """A snapshot's ``result``, also one saved before ``dist`` was renamed ``metric``."""
+        d = {k.replace("_dist", "_metric"): v for k, v in d.items()}
+        d["curve"] = {("metric" if k == "dist" else k): v for k, v in d["curve"].items()}
+        return cls(**d)
+
 
 class CheckpointTracker:
     """The checkpoints an arm reports, chosen on the validation seeds: the best (the prior's
@@ -53,11 +62,11 @@ class CheckpointTracker:
 
     def observe(self, step: int, metric: float, actor: torch.nn.Module) -> None:
         r = self.res
-        if metric < r.best_dist:
-            r.best_dist, r.best_step = metric, step
+        if metric < r.best_metric:
+            r.best_metric, r.best_step = metric, step
             r.best_actor = copy.deepcopy(actor.state_dict())
-        if step > 0 and metric < r.online_best_dist:
-            r.online_best_dist, r.online_best_step = metric, step
+        if step > 0 and metric < r.online_best_metric:
+            r.online_best_metric, r.online_best_step = metric, step
             r.online_best_actor = copy.deepcopy(actor.state_dict())
 
     def final(self, actor: torch.nn.Module) -> None:

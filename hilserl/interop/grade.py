@@ -173,13 +173,13 @@ def grade(spec, policy, episodes: int | None = None, name: str = "") -> dict:
         "seeds": [seeds.start, seeds.stop - 1],
         "episodes": r.n,
         "success_radius": r.success_radius,
-        "mean_final_distance": r.mean_dist,
+        "mean_final_distance": r.mean_metric,
         "successes": r.successes,
         "success_rate": r.success_rate,
         "success_ci": [lo, hi],
         "outcomes": [
             {"seed": s, "final_distance": float(d), "success": bool(ok), "return": float(ret)}
-            for s, d, ok, ret in zip(seeds, r.final_dist, r.success, r.returns, strict=True)
+            for s, d, ok, ret in zip(seeds, r.final_metric, r.success, r.returns, strict=True)
         ],
     }
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hilserl.experiment.corrections import COLUMNS, corrections_dict
 from hilserl.tasks.spec import TaskSpec
 
 ALGORITHM = "hilserl scripted expert"
@@ -119,7 +120,7 @@ def export_corrections(corr: dict, spec: TaskSpec, dataset_id: str, root: str | 
                 )
             )
             extras.append({"episode_return": float(corr["episode_return"][i]),
-                           "final_dist": float(corr["final_dist"][i]),
+                           "final_metric": float(corr["final_metric"][i]),
                            "success": bool(corr["success"][i])})  # fmt: skip
         with _datasets_root(root), warnings.catch_warnings():
             warnings.filterwarnings("ignore", message=_QUIET)
@@ -171,8 +172,7 @@ def load_corrections(
         raise ValueError(f"asked for {episodes} episodes; dataset {ref!s} has {n}")
     idx = ds.episode_indices[: n if episodes is None else episodes]
     metas = list(ds.storage.get_episode_metadata(idx))
-    cols: dict[str, list] = {k: [] for k in ("obs", "action", "reward", "next_obs")}
-    cols |= {"terminated": [], "truncated": []}
+    cols: dict[str, list] = {k: [] for k in COLUMNS}
     returns, finals, wins, seeds = [], [], [], []
     for ep, meta in zip(ds.iterate_episodes(idx), metas, strict=True):
         o = np.asarray(ep.observations)
@@ -181,12 +181,8 @@ def load_corrections(
             cols[k].append(np.asarray(v))
         final, win = _last_info(spec, ep.infos)
         returns.append(meta.get("episode_return", float(np.sum(ep.rewards, dtype=np.float64))))
-        finals.append(meta.get("final_dist", final))
+        finals.append(meta.get("final_metric", meta.get("final_dist", final)))
         wins.append(meta.get("success", win))
         seeds.append(meta.get("seed", -1))
-    out = {k: torch.as_tensor(np.concatenate(v), dtype=torch.float32) for k, v in cols.items()}
-    out["episode_return"] = torch.tensor(returns, dtype=torch.float64)
-    out["final_dist"] = torch.tensor(finals, dtype=torch.float64)
-    out["success"] = torch.tensor(wins, dtype=torch.bool)
-    out["seeds"] = torch.tensor(seeds, dtype=torch.int64)
-    return out
+    return corrections_dict({k: np.concatenate(v) for k, v in cols.items()}, returns, finals,
+                            wins, seeds)  # fmt: skip

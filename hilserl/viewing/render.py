@@ -230,6 +230,40 @@ def _close_quietly(writer) -> None:
         writer.close()
 
 
+def _h264_writer(path, fps: int, crf: int):
+    return imageio.get_writer(
+        path,
+        format="FFMPEG",
+        mode="I",
+        fps=fps,
+        codec="libx264",
+        quality=None,  # rate set by -crf below instead of imageio's 0-10 scale
+        pixelformat="yuv420p",
+        macro_block_size=2,  # sizes are validated even, so ffmpeg never rescales
+        ffmpeg_log_level="error",
+        output_params=["-crf", str(crf), "-movflags", "+faststart"],
+    )
+
+
+def _episode(writer, panels: list[_Panel], seed: int, hold_frames: int) -> int:
+    """One seed's episode in every panel, side by side, then its title card held; returns the
+    live frames written."""
+    for panel in panels:
+        panel.reset(seed)
+    n = 0
+    while True:
+        writer.append_data(_side_by_side([panel.live() for panel in panels]))
+        n += 1
+        if all(panel.done for panel in panels):
+            break
+        for panel in panels:
+            panel.step()
+    card = _side_by_side([panel.card() for panel in panels])
+    for _ in range(hold_frames):
+        writer.append_data(card)
+    return n
+
+
 def render_rollouts(
     policies: Mapping[str, Policy],
     seeds: Sequence[int],
@@ -282,36 +316,13 @@ def render_rollouts(
         # the project's atomic writer: a temp name beside ``out`` that replaces it when complete
         with atomic_path(out, suffix=".tmp.mp4") as tmp, contextlib.ExitStack() as stop:
             start = time.perf_counter()  # the clock covers rollouts, drawing and encoding
-            writer = imageio.get_writer(
-                tmp,
-                format="FFMPEG",
-                mode="I",
-                fps=fps,
-                codec="libx264",
-                quality=None,  # rate set by -crf below instead of imageio's 0-10 scale
-                pixelformat="yuv420p",
-                macro_block_size=2,  # sizes are validated even, so ffmpeg never rescales
-                ffmpeg_log_level="error",
-                output_params=["-crf", str(crf), "-movflags", "+faststart"],
-            )
+            writer = _h264_writer(tmp, fps, crf)
             # imageio's __exit__ skips close() on an exception and leaves ffmpeg running; close it
             # before the temp file is removed (a no-op after success), or ffmpeg writes it anew
             stop.callback(_close_quietly, writer)
             for seed in map(int, seeds):
-                for panel in panels:
-                    panel.reset(seed)
-                while True:
-                    writer.append_data(_side_by_side([panel.live() for panel in panels]))
-                    frames += 1
-                    rendered += 1
-                    if all(panel.done for panel in panels):
-                        break
-                    for panel in panels:
-                        panel.step()
-                card = _side_by_side([panel.card() for panel in panels])
-                for _ in range(hold_frames):
-                    writer.append_data(card)
-                frames += hold_frames
+                n = _episode(writer, panels, seed, hold_frames)
+                frames, rendered = frames + n + hold_frames, rendered + n
                 for panel in panels:
                     final_distance[panel.name][seed] = panel.dist
                     success[panel.name][seed] = panel.success

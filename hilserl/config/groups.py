@@ -1,33 +1,16 @@
-"""The run config, in groups. Each group is a dataclass of its own, handed to the phase that reads
-it (``cfg.online`` to the online loop, ``cfg.prior`` to the AWAC prior, ...); ``RunConfig`` is all
-of them at once, a flat dataclass whose fields are the flags of ``hilserl run`` and the keys of
-``config.json``. A field's ``help`` is its ``--help`` text; ``--help`` lists the groups.
-
-Settings resolve in one place, ``RunConfig.resolved(spec)``, for every entry point (CLI, sweep,
-``hilserl.api``, a notebook): a field given a value keeps it; a learner field left at ``None`` takes
-the task's preset (``recommended``: the spec's typed overrides) or the reference setting (the
-``reference=`` value below); a budget left at ``None`` takes the task's ``Budgets``.
-"""
+"""The run config's groups, one dataclass each: what a phase of the run is handed. A field's
+``help`` is its ``--help`` text; ``domain`` bounds a number; a field made with ``ref`` is a learner
+setting a task preset may set (``None`` until resolved, its ``reference`` value by default);
+``cli=False`` keeps a field off the command line."""
 
 from __future__ import annotations
 
-import dataclasses
-import typing
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from hilserl.core.checks import check_choices, check_device, check_domains, parse_overrides
-from hilserl.core.seeding import (  # noqa: F401  (seed_sets re-exported for callers)
-    CORR_SEEDS_PER_RUN,
-    EVAL_SEED_START,
-    TEST_SEED_START,
-    check_seed_sets,
-    seed_sets,
-)
+from hilserl.core.seeding import CORR_SEEDS_PER_RUN, EVAL_SEED_START, TEST_SEED_START
 
 DEFAULT_TASK = "hilserl/PusherReach-v0"
-PRESETS = ("recommended", "reference")
-ARMS = ("hil", "scratch")  # HIL-SERL (primed by the prior, corrections kept) and from scratch
 MAX_STEPS = 10_000_000  # bound on every step budget: what a run can finish
 
 
@@ -106,7 +89,7 @@ class PriorGroup:
 
 @dataclass
 class OnlineGroup:
-    """online learner: networks and SAC, both arms (None: the task's preset)"""
+    """online learner: networks and SAC, both arms"""
 
     hidden: list | None = ref(
         [256, 256], "hidden layer sizes of actor and critics", nargs="+", type=int
@@ -266,129 +249,3 @@ class SystemGroup:
         "so far (budget curves: budget/<arm>_step<N>_final.pt, _best.pt)",
         nargs="*", type=int, sweep=False,
     )  # fmt: skip
-
-
-GROUPS = {
-    "task": TaskGroup, "budgets": BudgetGroup, "prior": PriorGroup, "online": OnlineGroup,
-    "interventions": InterventionGroup, "reward": RewardGroup, "evaluation": EvalGroup,
-    "system": SystemGroup,
-}  # fmt: skip
-# online flags the scratch arm may set for itself (--scratch-set); the rest have no meaning for
-# an arm without corrections (symmetric, sac_bc's BC term, interventions) or are the run's
-SCRATCH_FIELDS = (
-    "log_std_init", "batch_size", "lr", "gamma", "tau", "alpha", "auto_alpha", "target_entropy",
-    "utd", "learning_starts", "layer_norm", "n_critics", "target_subset", "actor_q", "hidden",
-    "activation",
-)  # fmt: skip
-
-
-@dataclass
-class RunConfig(
-    TaskGroup, BudgetGroup, PriorGroup, OnlineGroup, InterventionGroup, RewardGroup, EvalGroup,
-    SystemGroup,
-):  # fmt: skip
-    """One HIL-SERL experiment: corrections -> AWAC prior -> online SAC, HIL-SERL vs scratch."""
-
-    seed: int = opt(
-        0, "training seed: networks, replay sampling, online env and corrections",
-        domain=(0, 1_000_000),
-    )  # fmt: skip
-    arms: str = opt(
-        "hil,scratch", "online arms to run, comma-separated (ablations may skip scratch)"
-    )
-    preset: Literal["", "recommended", "reference"] = opt(
-        "", "recommended (the task's preset: its overrides of the learner fields not given) or "
-        "reference (the reference chapter's setting) [the task's default]", sweep=False,
-    )  # fmt: skip
-    scratch_set: list = opt(
-        [], "scratch arm only: FIELD=VALUE overrides, e.g. utd=2 auto_alpha=true log_std_init=-1 "
-        "(its fields: " + ", ".join(SCRATCH_FIELDS) + ")", nargs="*", sweep=False,
-    )  # fmt: skip
-    # the scratch arm's own log-std (SAC's usual std ~1: it starts from nothing and must explore);
-    # set through --scratch-set log_std_init=...
-    scratch_log_std_init: float = opt(0.0, "", domain=(-20.0, 2.0), cli=False)
-    swept: str = opt("", "", cli=False)  # set by `hilserl sweep`: the flag its group varies
-
-    def group(self, name: str):
-        """One group's fields as that group's dataclass: what a phase is handed."""
-        cls = GROUPS[name]
-        return cls(**{f.name: getattr(self, f.name) for f in dataclasses.fields(cls)})
-
-    task_group = property(lambda self: self.group("task"))
-    budgets = property(lambda self: self.group("budgets"))
-    prior = property(lambda self: self.group("prior"))
-    online = property(lambda self: self.group("online"))
-    iv = property(lambda self: self.group("interventions"))
-    reward_group = property(lambda self: self.group("reward"))
-    evaluation = property(lambda self: self.group("evaluation"))
-    system = property(lambda self: self.group("system"))
-
-    def task(self):
-        """The task's spec (hilserl.tasks.get of ``env_id``)."""
-        from hilserl import tasks
-
-        return tasks.get(self.env_id)
-
-    def resolved(self, spec=None) -> RunConfig:
-        """Every entry point's settings: the task preset's (or the reference) values for the
-        learner fields left ``None``, task defaults for budgets, --smoke budgets, the out folder."""
-        from hilserl.presets import apply_preset
-
-        spec = spec if spec is not None else self.task()
-        return apply_preset(dataclasses.replace(self), spec)
-
-    def scratch_config(self) -> RunConfig:
-        """The config the scratch arm runs with: its own log-std and --scratch-set overrides."""
-        return dataclasses.replace(
-            self,
-            log_std_init=self.scratch_log_std_init,
-            **parse_overrides(self.scratch_set, RunConfig, SCRATCH_FIELDS),
-        )
-
-    def arm_list(self) -> list[str]:
-        return [a.strip() for a in self.arms.split(",") if a.strip()]
-
-    def validate(self) -> None:
-        """Raise ValueError (one clear line) for nonsensical settings."""
-        if any(getattr(self, f.name) is None and "reference" in f.metadata for f in fields()):
-            return self.resolved().validate()  # the preset and task defaults first
-        from hilserl.presets import validate
-
-        check_domains(self)
-        check_choices(self)
-        arms = self.arm_list()
-        if not arms or any(a not in ARMS for a in arms) or len(set(arms)) < len(arms):
-            raise ValueError(f"--arms must name hil and/or scratch, got {self.arms!r}")
-        check_device(self.device)
-        validate(self)
-        check_seed_sets(self)
-
-
-def fields() -> tuple[dataclasses.Field, ...]:
-    return dataclasses.fields(RunConfig)
-
-
-def group_of(name: str) -> str | None:
-    """The group a field belongs to (None: the run's own fields, seed, arms, ...)."""
-    for g, cls in GROUPS.items():
-        if name in {f.name for f in dataclasses.fields(cls)}:
-            return g
-    return None
-
-
-def field_types() -> dict[str, Any]:
-    return typing.get_type_hints(RunConfig)
-
-
-@dataclass
-class BaselineConfig:
-    """Calibration: mean final distance, return and success of the random or expert policy."""
-
-    policy: str = opt("random", "random or expert")
-    env_id: str = opt(
-        DEFAULT_TASK, "task (a suite name or id, or 'module:SPEC')", aliases=("--env",)
-    )
-    episodes: int = opt(500, "episodes to roll out")
-    seed_start: int = opt(EVAL_SEED_START, "first env seed")
-    success_radius: float | None = opt(None, "success radius [task default]")
-    json: bool = opt(False, "print one JSON object instead of text")
