@@ -12,7 +12,12 @@ import json
 import statistics
 
 from eval.runs import ARM_NAMES, ARMS, check_comparable, group_runs
-from eval.stats import excludes_zero, newcombe_diff_interval, wilson_interval
+from eval.stats import (
+    excludes_zero,
+    newcombe_diff_interval,
+    stratified_bootstrap,
+    wilson_interval,
+)
 
 # ----------------------------------------------------------------------------- the ledger
 
@@ -45,7 +50,16 @@ def _arm_row(run: dict, arm: str) -> dict:
     return {"seed": run["seed"], "arm": arm, "steps_to_threshold": steps, "budget": budget,
             "n": n, **_success(k, n), "best_metric": best, "best_step": best_step,
             "final_metric": final, **_success(k_final, n, "final_"),
-            "run_dir": run.get("run_dir")}  # fmt: skip
+            "expert_steps": _expert_steps(run, arm), "run_dir": run.get("run_dir")}  # fmt: skip
+
+
+def _expert_steps(run: dict, arm: str) -> int:
+    """Human effort: the expert's steps an arm learned from, demonstrations plus interventions
+    (the scratch arm: none)."""
+    if arm == "scratch":
+        return 0
+    live = int(run.get("interventions") or 0) if arm == "hil" else 0
+    return int(run.get("corr_transitions") or 0) + live
 
 
 def _vs_prior_row(run: dict, arm: str, after: int) -> dict:
@@ -82,7 +96,15 @@ def _ablation_row(rows: list[dict], arm: str) -> dict:
             **_success(k_final, n, "final_"),
             "mean_final_metric": statistics.fmean(r["final_metric"] for r in rows),
             "median_steps_to_threshold": _censored_median(steps),
-            "cleared": sum(s is not None for s in steps)}  # fmt: skip
+            "cleared": sum(s is not None for s in steps),
+            "mean_expert_steps": statistics.fmean(r["expert_steps"] for r in rows),
+            **_iqm([r["final_success_rate"] for r in rows])}  # fmt: skip
+
+
+def _iqm(rates: list[float]) -> dict:
+    """The seeds' final success rates as rliable aggregates them: IQM, stratified bootstrap."""
+    point, lo, hi = stratified_bootstrap({"task": rates})
+    return {"final_iqm": point, "final_iqm_lo": lo, "final_iqm_hi": hi}
 
 
 def _summary(ablation: dict, rows: list[dict], diffs: list[dict]) -> str:
@@ -161,6 +183,7 @@ VIEWS = {
         ("best dist (m) @ step", lambda r: f"{r['best_metric']:.4f} @ {r['best_step']:,}"),
         ("final success k/N [95% CI]", lambda r: _ci(r, "final_")),
         ("final dist (m)", lambda r: f"{r['final_metric']:.4f}"),
+        ("expert steps", lambda r: f"{r['expert_steps']:,}"),
     ]),
     "diffs": ("success difference HIL - scratch, best checkpoints (Newcombe hybrid score)", [
         ("seed", lambda d: str(d["seed"])),
@@ -187,8 +210,11 @@ VIEWS = {
         ("mean best dist (m)", lambda a: f"{a['mean_best_metric']:.4f}"),
         ("final success k/N [95% CI]", lambda a: _ci(a, "final_")),
         ("mean final dist (m)", lambda a: f"{a['mean_final_metric']:.4f}"),
+        ("final success IQM over seeds [95% CI]",
+         lambda a: f"{a['final_iqm']:.2f} [{a['final_iqm_lo']:.2f}, {a['final_iqm_hi']:.2f}]"),
         ("median samples to threshold", lambda a: _steps(a["median_steps_to_threshold"])),
         ("cleared", lambda a: f"{a['cleared']}/{a['seeds']}"),
+        ("expert steps (mean)", lambda a: f"{a['mean_expert_steps']:,.0f}"),
     ]),
     "classifier": ("learned reward (HIL-SERL arm): classifier quality on held-out states; "
                    "online episodes it ended and how many on a false positive; its claims on "

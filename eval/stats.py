@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import math
 import operator
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
+import numpy as np
 from scipy.stats import binomtest
 
 
@@ -82,3 +83,47 @@ def excludes_zero(lo: float, hi: float) -> bool:
     if lo > hi:
         raise ValueError(f"interval bounds out of order: lo={lo} > hi={hi}")
     return lo > 0.0 or hi < 0.0
+
+
+def iqm(scores) -> float:
+    """Interquartile mean: the mean of the middle half of the scores (25 % trimmed off each end,
+    ``scipy.stats.trim_mean``), the aggregate rliable recommends (Agarwal et al. 2021)."""
+    from scipy.stats import trim_mean
+
+    return float(trim_mean(np.asarray(scores, dtype=float).ravel(), 0.25))
+
+
+def optimality_gap(scores, target: float = 1.0) -> float:
+    """How far the scores fall short of ``target`` on average (a score above it counts as 0)."""
+    return float(np.mean(np.maximum(target - np.asarray(scores, dtype=float), 0.0)))
+
+
+def stratified_bootstrap(
+    scores: Mapping[str, Sequence[float]], stat=iqm, reps: int = 2000, confidence: float = 0.95,
+    seed: int = 0,
+) -> tuple[float, float, float]:  # fmt: skip
+    """``(point, lo, hi)``: ``stat`` of all scores pooled, and its percentile interval over
+    bootstrap samples that resample each stratum's (task's) seeds with replacement, as rliable
+    does. Deterministic under ``seed``."""
+    strata = [np.asarray(v, dtype=float) for v in scores.values()]
+    if not strata or any(s.size == 0 for s in strata):
+        raise ValueError("every stratum needs at least one score")
+    rng = np.random.default_rng(seed)
+    boot = np.empty(reps)
+    for i in range(reps):
+        boot[i] = stat(np.concatenate([s[rng.integers(0, s.size, s.size)] for s in strata]))
+    a = (1 - confidence) / 2
+    point = stat(np.concatenate(strata))
+    return point, float(np.quantile(boot, a)), float(np.quantile(boot, 1 - a))
+
+
+def aggregate(scores: Mapping[str, Sequence[float]], reps: int = 2000, seed: int = 0) -> dict:
+    """IQM, mean and optimality gap of per-run scores (task -> per-seed scores), each with its
+    stratified-bootstrap 95 % interval."""
+    out = {}
+    for name, stat in (("iqm", iqm), ("mean", lambda x: float(np.mean(x))),
+                       ("optimality_gap", optimality_gap)):  # fmt: skip
+        point, lo, hi = stratified_bootstrap(scores, stat, reps, seed=seed)
+        out[name] = {"value": point, "ci": [lo, hi]}
+    out["runs"] = int(sum(len(v) for v in scores.values()))
+    return out

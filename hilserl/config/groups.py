@@ -110,6 +110,10 @@ class OnlineGroup:
     target_entropy: float | None = opt(
         None, "target entropy for --auto-alpha (default -|A|)", domain=(-1e3, 1e3)
     )
+    n_step: int | None = ref(
+        1, "multi-step backups: each transition spans up to N env steps (N-step TD targets, "
+        "for the prior's corrections and online alike)", domain=(1, 100),
+    )  # fmt: skip
     utd: int | None = ref(
         1, "critic gradient steps per env step (update-to-data ratio)", domain=(1, 64)
     )
@@ -217,6 +221,10 @@ class EvalGroup:
     success_radius: float | None = opt(
         None, "an episode succeeds when its final metric is below this", domain=(0, None, "open")
     )
+    select: Literal["metric", "success"] | None = opt(
+        None, "checkpoint choice on validation: lowest mean metric, or highest success rate "
+        "with the metric breaking ties [task default]",
+    )  # fmt: skip
     eval_seed_start: int = opt(EVAL_SEED_START, "first validation seed", domain=(0, 2**62))
     test_seed_start: int = opt(TEST_SEED_START, "first test seed", domain=(0, 2**62))
 

@@ -73,6 +73,8 @@ def apply_preset(c: RunConfig, spec) -> RunConfig:
             setattr(c, name, getattr(spec.budgets, name))
     if c.test_episodes is None:  # a spec whose Budgets predate the field: test as validation
         c.test_episodes = c.eval_episodes
+    if c.select is None:
+        c.select = spec.select
     if c.threshold is None:
         c.threshold = spec.threshold
     if c.success_radius is None:

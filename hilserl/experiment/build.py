@@ -15,6 +15,7 @@ from hilserl.experiment.corrections import COLUMNS
 from hilserl.experiment.errors import NumericalFault
 from hilserl.learners.awac import AWACConfig, train_prior
 from hilserl.learners.nets import Actor, EnsembleCritic
+from hilserl.learners.nstep import episodes_to_windows
 from hilserl.learners.replay import Replay
 from hilserl.learners.sac import SACConfig
 from hilserl.tasks import TaskSpec
@@ -70,20 +71,28 @@ _RENAMED = {
 }
 
 
-def _derive(cls, cfg: RunConfig, **fixed):
+def _derive(cls, groups, **fixed):
+    """A learner's config from the run config's groups it reads (each field from its group)."""
+    values = {k: v for g in groups for k, v in dataclasses.asdict(g).items()}
     names = [f.name for f in dataclasses.fields(cls) if f.name not in fixed]
-    return cls(**{n: getattr(cfg, _RENAMED.get(n, n)) for n in names}, **fixed)
+    return cls(**{n: values[_RENAMED.get(n, n)] for n in names}, **fixed)
 
 
 def sac_config(cfg: RunConfig) -> SACConfig:
-    return _derive(SACConfig, cfg, precision=resolve_precision(cfg.precision, cfg.device))
+    """Online SAC's config: the online group (and the prior's AWAC form, for --actor-objective
+    awac), in the precision the system group resolves to."""
+    precision = resolve_precision(cfg.precision, cfg.device)
+    return _derive(SACConfig, (cfg.online, cfg.prior), precision=precision)
 
 
 def awac_config(cfg: RunConfig) -> AWACConfig:
+    """The AWAC prior's config: the prior group, the online group's optimiser and discount."""
     # entropy-consistent: the prior's critics learn the soft value online SAC continues from
-    alpha = cfg.alpha if cfg.prior_entropy else 0.0
+    prior, online = cfg.prior, cfg.online
+    alpha = online.alpha if prior.prior_entropy else 0.0
     precision = resolve_precision(cfg.precision, cfg.device)
-    return _derive(AWACConfig, cfg, steps=cfg.prior_steps, alpha=alpha, precision=precision)
+    return _derive(AWACConfig, (prior, online), steps=cfg.prior_steps, alpha=alpha,
+                   precision=precision)  # fmt: skip
 
 
 def make_replay(
@@ -106,6 +115,7 @@ def make_replay(
         device=cfg.device,
     )
     if corr is not None:
+        corr = episodes_to_windows(corr, cfg.n_step, cfg.gamma)  # n = 1: the rows as they are
         rp.add_corrections(*(corr[k].to(cfg.device) for k in COLUMNS))
     return rp
 

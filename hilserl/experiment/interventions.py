@@ -99,10 +99,10 @@ class NoIntervener(Intervener):
         return False
 
 
-def make_intervener(cfg, spec, env) -> Intervening:
+def make_intervener(cfg, spec, env, out: str) -> Intervening:
     """The run's intervener: nobody (``--no-interventions``), the scripted stand-in (the task's
     expert behind the stall rule), or a person (``--intervener human``: a live window, or
-    ``--human-replay RUN``'s recording). ``cfg``: the interventions group (and ``out``)."""
+    ``--human-replay RUN``'s recording). ``cfg``: the run config's interventions group."""
     if not cfg.interventions:
         return NoIntervener()
     if cfg.intervener != "human":
@@ -121,7 +121,7 @@ def make_intervener(cfg, spec, env) -> Intervening:
         if not isinstance(ck, dict) or "human" not in ck:
             raise RunFileError(f"{path} holds no recorded human session")
         recorded = ck["human"]
-    shot = Path(cfg.out) / "viewer.png" if not recorded else None
+    shot = Path(out) / "viewer.png" if not recorded else None
     return HumanIntervener(env, cfg.human_speed, recorded, shot)
 
 

@@ -32,6 +32,7 @@ from hilserl.experiment.snapshot import (
     fingerprint,
 )
 from hilserl.experiment.tracking import ArmResult, CheckpointTracker, DiagMeter, EpisodeTape
+from hilserl.learners.nstep import NStepStream
 
 
 def train_arm(arm: Arm, evaluator: Evaluator, hooks) -> ArmResult:
@@ -53,9 +54,7 @@ def train_arm(arm: Arm, evaluator: Evaluator, hooks) -> ArmResult:
         action = st.act(obs, step, by_expert)
         nxt, reward, term, trunc, info = st.tape.step(action)
         reward, term, trunc = st.operator(by_expert, action, reward, term, trunc, info)
-        replay.add(obs, action, reward, nxt, term, trunc)
-        if by_expert:  # HIL-SERL keeps intervention data in both buffers
-            replay.add_corrections(obs, action, reward, nxt, term, trunc)
+        st.store((obs, action, reward, nxt, term, trunc), by_expert)
         obs = st.end_episode() if term or trunc else nxt
         st.hud(step)
 
@@ -94,11 +93,13 @@ class ArmState:
         self.rng = np.random.default_rng(stream_seed(arm.cfg.seed, f"{arm.name}/warmup"))
         self.policy = TorchPolicy(arm.sac.actor, arm.sac.gen)
         self.res, self.step, self.done = ArmResult(), 0, False
-        self.tracker, self.meter = CheckpointTracker(self.res), DiagMeter()
+        self.tracker, self.meter = CheckpointTracker(self.res, self.arm.cfg.select), DiagMeter()
         self.audit = getattr(arm.env, "audit", None)  # --reward classifier's claims vs truth
         # per online step: did the operator drive, and with what action (gym-hil's is_intervention)
         self.iv_log: dict[str, list] = {"is_intervention": [], "action": []}
         self.ep_iv = False  # the expert drove in the current episode
+        n = arm.cfg.n_step
+        self.nstep = NStepStream(n, arm.cfg.gamma) if n > 1 else None  # steps awaiting windows
         spec, reward = arm.spec, arm.cfg.reward
         self.sparse = (
             reward in ("classifier", "oracle") or spec.kwargs.get("reward_type") == "sparse"
@@ -138,6 +139,14 @@ class ArmState:
         self.arm.intervener.observe(spec.read_progress(seen), spec.read_metric(seen), by_expert)
         return reward, term, trunc
 
+    def store(self, step: tuple, by_expert: bool) -> None:
+        """Into the replay: the step (or, with --n-step N, each N-step window it completes);
+        HIL-SERL keeps the expert's in both buffers."""
+        for t, expert in self.nstep.push(step, by_expert) if self.nstep else [(step, by_expert)]:
+            self.arm.replay.add(*t)
+            if expert:
+                self.arm.replay.add_corrections(*t)
+
     def end_episode(self) -> np.ndarray:
         obs, _ = self.tape.reset()
         self.arm.intervener.reset()
@@ -167,7 +176,7 @@ class ArmState:
         means = self.meter.flush(res.diag, step)
         if self.audit is not None:
             self.audit.flush(res.reward_audit, step)
-        self.tracker.observe(step, r.mean_metric, self.arm.sac.actor)
+        self.tracker.observe(step, r.success_rate, r.mean_metric, self.arm.sac.actor)
         self.hooks.on_eval(self.arm.name, step, r, diag=means)
 
     def save_budget(self, step: int) -> None:
@@ -208,6 +217,7 @@ class ArmState:
             "intervener": arm.intervener.state(),
             "iv_log": _log_tensors(self.iv_log, self.act_dim),
             "ep_iv": self.ep_iv,
+            "nstep": self.nstep.state() if self.nstep else None,
             "result": dataclasses.asdict(res) | {"wall": res.wall + time.perf_counter() - self.t0},
             "audit": self.audit.state() if self.audit is not None else None,
         }
@@ -228,8 +238,10 @@ class ArmState:
             if "iv_log" in snap:
                 self.iv_log = {k: list(v.numpy()) for k, v in snap["iv_log"].items()}
             self.ep_iv = bool(snap["ep_iv"])
+            if self.nstep:
+                self.nstep.load(snap["nstep"])
             self.res = ArmResult.from_snapshot(snap["result"])
-            self.tracker = CheckpointTracker(self.res)
+            self.tracker = CheckpointTracker(self.res, self.arm.cfg.select)
             self.step, self.done = int(snap["step"]), bool(snap["done"])
             check_state_finite(arm.sac, path)
             if self.audit is not None:  # after the replay of the episode, which the audit also saw

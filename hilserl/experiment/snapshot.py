@@ -35,7 +35,7 @@ RESUME_FREE = frozenset(
 
 # fields added after runs were made, at the value those runs had: left out of the fingerprint
 # there, so a run from before a field existed still resumes and still counts as finished
-LATER_FIELDS = {"precision": "fp32"}
+LATER_FIELDS = {"precision": "fp32", "select": "metric", "n_step": 1}
 # fields retired since, hashed at the value every run had (minari_root: MINARI_DATASETS_PATH)
 RETIRED = {"minari_root": ""}
 # fields renamed since: hashed under the name the runs before the change wrote

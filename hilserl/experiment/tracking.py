@@ -27,11 +27,13 @@ class ArmResult:
     )
     best_metric: float = float("inf")
     best_step: int = -1
+    best_success: float = -1.0  # its validation success rate (--select success)
     best_actor: dict | None = None
     online_best_metric: float = float(
         "inf"
     )  # best after step 0: the online policy, never the prior
     online_best_step: int = -1
+    online_best_success: float = -1.0
     online_best_actor: dict | None = None
     final_actor: dict | None = None
     interventions: int = 0  # expert steps taken online (each one also counts as an online sample)
@@ -54,19 +56,24 @@ class ArmResult:
 
 class CheckpointTracker:
     """The checkpoints an arm reports, chosen on the validation seeds: the best (the prior's
-    step 0 included), the online best (after step 0), and the final one. Lower metric wins;
-    ties keep the earlier, cheaper checkpoint. State lives in the ``ArmResult``."""
+    step 0 included), the online best (after step 0), and the final one. By ``metric``: the
+    lower mean metric wins; by ``success``: the higher success rate, the metric breaking ties.
+    Ties keep the earlier, cheaper checkpoint. State lives in the ``ArmResult``."""
 
-    def __init__(self, res: ArmResult):
-        self.res = res
+    def __init__(self, res: ArmResult, select: str = "metric"):
+        self.res, self.by_success = res, select == "success"
 
-    def observe(self, step: int, metric: float, actor: torch.nn.Module) -> None:
-        r = self.res
-        if metric < r.best_metric:
-            r.best_metric, r.best_step = metric, step
+    def _key(self, success_rate: float, metric: float) -> tuple:
+        return (-success_rate, metric) if self.by_success else (metric,)
+
+    def observe(self, step: int, success_rate: float, metric: float, actor) -> None:
+        r, key = self.res, self._key(success_rate, metric)
+        if key < self._key(r.best_success, r.best_metric):
+            r.best_metric, r.best_success, r.best_step = metric, success_rate, step
             r.best_actor = copy.deepcopy(actor.state_dict())
-        if step > 0 and metric < r.online_best_metric:
-            r.online_best_metric, r.online_best_step = metric, step
+        if step > 0 and key < self._key(r.online_best_success, r.online_best_metric):
+            r.online_best_metric, r.online_best_success = metric, success_rate
+            r.online_best_step = step
             r.online_best_actor = copy.deepcopy(actor.state_dict())
 
     def final(self, actor: torch.nn.Module) -> None:

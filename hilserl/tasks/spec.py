@@ -71,6 +71,9 @@ class TaskSpec:
     # for the learner's env (the classifier's prediction ends episodes instead)
     success_termination: str | None = None
     description: str = ""
+    # the checkpoint choice on validation (RunConfig.select): "metric" (lowest mean final metric)
+    # or "success" (highest success rate, the metric breaking ties)
+    select: str = "metric"
     # dm_control-style tags: one difficulty (easy, medium, hard), one reward (dense, sparse),
     # and "contact" where the task is won through contact with an object
     tags: tuple[str, ...] = ()

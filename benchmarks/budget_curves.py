@@ -1,0 +1,172 @@
+"""Budget curves: each arm's success at each online budget, from one long run per seed.
+
+    .venv/bin/python benchmarks/budget_curves.py runs/budget_push [--episodes 100] [--target 0.9]
+        [--figure docs/budget_push.png] [--json FILE]
+
+A run made with ``--save-at 10000 20000 40000 ...`` keeps each arm's actor at those steps
+(``budget/<arm>_step<N>_final.pt``: exactly what a run of that budget ends with, since nothing
+in training depends on the total budget). Every such actor, and the prior, is graded here on
+the task's *test* seeds (never used to train or select), ``--episodes`` of them. Printed: per arm
+and budget, the success pooled over seeds (Wilson 95 %), the IQM over seeds (stratified
+bootstrap 95 %), each seed's rate, the expert steps behind it (demonstrations plus the
+interventions taken up to that budget), and per seed the samples to ``--target`` success
+("not reached" where no saved budget reaches it). Grades are cached beside each actor
+(``*.grade.json``); runs still in progress contribute the budgets they have saved.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+import torch
+
+from eval.stats import stratified_bootstrap, wilson_interval
+from hilserl import tasks
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.io import atomic_write_json, read_json
+from hilserl.core.policies import TorchPolicy, load_actor
+from hilserl.core.seeding import TEST_SEED_START
+
+NAME = re.compile(r"(?P<arm>\w+?)_step(?P<step>\d+)_final\.pt$")
+
+
+def _grade(path: Path, spec, evaluator: Evaluator, n: int) -> dict:
+    cache = path.with_suffix(".grade.json")
+    if cache.is_file():
+        g = read_json(cache)
+        if g.get("episodes") == n:
+            return g
+    r = evaluator(TorchPolicy(load_actor(path, expect_dims=None)))
+    g = {"episodes": r.n, "successes": r.successes, "mean_metric": r.mean_metric}
+    atomic_write_json(cache, g)
+    return g
+
+
+def _interventions_at(run: Path, step: int) -> int:
+    """Expert steps the HIL-SERL arm took online up to ``step`` (its curve, finished or not)."""
+    m = run / "metrics.json"
+    if m.is_file():
+        curve = json.loads(m.read_text())["curves"]["hil"]
+    else:
+        snap = torch.load(run / "state" / "hil.pt", weights_only=False)
+        curve = snap["result"]["curve"]
+    at = dict(zip(curve["steps"], curve["interventions"], strict=True))
+    return int(at.get(step, 0))
+
+
+def collect(root: Path, episodes: int) -> dict:
+    """{arm: {budget: {seed: grade}}} over every seed run under ``root``."""
+    out: dict = {}
+    runs = sorted(p.parent.parent for p in root.glob("**/budget/*_final.pt"))
+    for run in sorted(set(runs)):
+        cfg = read_json(run / "config.json")
+        spec = tasks.get(cfg["env_id"])
+        seeds = range(TEST_SEED_START, TEST_SEED_START + episodes)
+        ev = Evaluator(spec, seeds, cfg.get("success_radius"))
+        corr = int(torch.load(run / "corrections.pt", weights_only=False)["obs"].shape[0])
+        prior = _grade(run / "prior_actor.pt", spec, ev, episodes)
+        out.setdefault("prior", {}).setdefault(0, {})[cfg["seed"]] = prior | {"expert": corr}
+        for path in sorted((run / "budget").glob("*_final.pt")):
+            arm, step = NAME.match(path.name)["arm"], int(NAME.match(path.name)["step"])
+            g = _grade(path, spec, ev, episodes)
+            live = _interventions_at(run, step) if arm == "hil" else 0
+            g["expert"] = 0 if arm == "scratch" else corr + live
+            out.setdefault(arm, {}).setdefault(step, {})[cfg["seed"]] = g
+        ev.close()
+    return out
+
+
+def table(res: dict, target: float) -> tuple[str, dict]:
+    lines = ["arm       budget  seeds  pooled success [95% CI]    IQM [95% CI]        expert "
+             "steps  per seed"]  # fmt: skip
+    summary: dict = {}
+    for arm, by_budget in res.items():
+        for step in sorted(by_budget):
+            g = by_budget[step]
+            k, n = sum(x["successes"] for x in g.values()), sum(x["episodes"] for x in g.values())
+            lo, hi = wilson_interval(k, n)
+            rates = [x["successes"] / x["episodes"] for x in g.values()]
+            iqm, ilo, ihi = stratified_bootstrap({"push": rates})
+            expert = sum(x["expert"] for x in g.values()) / len(g)
+            per = " ".join(
+                f"{s}:{x['successes'] / x['episodes']:.2f}" for s, x in sorted(g.items())
+            )
+            lines.append(f"{arm:<9} {step:>6,}  {len(g):>5}  {k:>4}/{n:<5} {k / n:.2f} "
+                         f"[{lo:.2f}, {hi:.2f}]  {iqm:.2f} [{ilo:.2f}, {ihi:.2f}]  "
+                         f"{expert:>12,.0f}  {per}")  # fmt: skip
+            summary.setdefault(arm, {})[step] = {
+                "successes": k, "n": n, "ci": [lo, hi], "iqm": iqm, "iqm_ci": [ilo, ihi],
+                "expert_steps": expert, "per_seed": {s: x["successes"] / x["episodes"]
+                                                     for s, x in g.items()},
+            }  # fmt: skip
+    lines.append("")
+    lines.append(f"samples to {target:.2f} test success (first saved budget reaching it):")
+    for arm, by_budget in res.items():
+        seeds = sorted({s for g in by_budget.values() for s in g})
+        cells = []
+        for s in seeds:
+            hit = [
+                b
+                for b in sorted(by_budget)
+                if s in by_budget[b]
+                and by_budget[b][s]["successes"] / by_budget[b][s]["episodes"] >= target
+            ]
+            cells.append(f"seed {s}: {f'{hit[0]:,}' if hit else 'not reached'}")
+        lines.append(f"  {arm:<8} " + ", ".join(cells))
+    return "\n".join(lines), summary
+
+
+def figure(summary: dict, path: Path) -> None:
+    """Success against expert steps for every arm, one point per budget (the human-effort axis)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
+    for arm, by_budget in summary.items():
+        steps = sorted(by_budget)
+        x = [by_budget[b]["expert_steps"] for b in steps]
+        y = [by_budget[b]["successes"] / by_budget[b]["n"] for b in steps]
+        err = [[yy - by_budget[b]["ci"][0] for b, yy in zip(steps, y, strict=True)],
+               [by_budget[b]["ci"][1] - yy for b, yy in zip(steps, y, strict=True)]]  # fmt: skip
+        ax.errorbar(x, y, yerr=err, marker="o", capsize=3, label=arm)
+        for b, xx, yy in zip(steps, x, y, strict=True):
+            ax.annotate(f"{b // 1000}k", (xx, yy), textcoords="offset points", xytext=(4, 4),
+                        fontsize=7)  # fmt: skip
+    ax.set_xlabel("expert steps (demonstrations + interventions)")
+    ax.set_ylabel("test success (pooled over seeds, 95% CI)")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("root", help="a sweep folder of runs made with --save-at")
+    p.add_argument("--episodes", type=int, default=100, help="test episodes per actor")
+    p.add_argument("--target", type=float, default=0.9, help="success for samples-to-target")
+    p.add_argument("--figure", default="", help="write the success-vs-expert-steps figure here")
+    p.add_argument("--json", default="", help="write the table's figures here")
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    res = collect(Path(a.root), a.episodes)
+    if not res:
+        print(f"no budget/*_final.pt under {a.root} (runs made with --save-at?)", file=sys.stderr)
+        return 2
+    text, summary = table(res, a.target)
+    print(text)
+    if a.figure:
+        figure(summary, Path(a.figure))
+    if a.json:
+        atomic_write_json(a.json, summary)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
