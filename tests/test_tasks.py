@@ -168,3 +168,17 @@ def test_hilserl_tasks_lists_the_suite_and_measures_calibration():
         row = next(ln for ln in p.stdout.splitlines() if ln.startswith(spec.name + " "))
         assert spec.env_id in row and str(spec.max_episode_steps) in row
     assert "measured on 20 seeds" in p.stdout
+
+
+def test_a_bare_gymnasium_make_of_a_suite_id_is_that_task():
+    """Ids are registered with their spec's arguments: the sparse variant's id is the sparse,
+    success-terminating env without any keyword (as spec.make_env builds it)."""
+    import gymnasium as gym
+
+    from hilserl import tasks
+
+    for spec in tasks.SUITE.values():
+        env = gym.make(spec.env_id)
+        for k, v in spec.env_kwargs().items():
+            assert getattr(env.unwrapped, k, v) == v, (spec.name, k)
+        env.close()

@@ -108,9 +108,12 @@ class TaskSpec:
                 f"env id {self.env_id!r} is not registered and task {self.name!r} has no "
                 "entry_point; import the package that registers it first"
             )
+        # the spec's own arguments, so a bare gymnasium.make(env_id) is this task (the sparse
+        # variant's id makes the sparse env), as make_env is
         gym.register(
-            id=self.env_id, entry_point=self.entry_point, max_episode_steps=self.max_episode_steps
-        )
+            id=self.env_id, entry_point=self.entry_point, max_episode_steps=self.max_episode_steps,
+            kwargs=self.env_kwargs(),
+        )  # fmt: skip
 
     # ---- reading an episode ------------------------------------------------------------------
     def read_metric(self, info: Mapping) -> float:
