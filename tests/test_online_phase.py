@@ -205,3 +205,21 @@ def test_a_run_folder_from_before_the_config_groups_keeps_its_fingerprint():
     assert cfg.intervene_min_metric == old["intervene_min_dist"]
     assert fingerprint(cfg.resolved()) == "0e889eac479adc92"
     assert config_diff(old, cfg.resolved()) == []
+
+
+def test_a_run_folder_of_metrics_schema_1_still_reports(tmp_path):
+    """metrics.json written before 'dist' became 'metric' (schema 1) loads as schema 2, and
+    `hilserl report` builds its ledger."""
+    import shutil
+    from pathlib import Path
+
+    from eval.runs import load_run
+    from hilserl.cli.report import write_report
+
+    run = tmp_path / "seed0"
+    shutil.copytree(Path(__file__).parent / "data" / "run_schema1", run)
+    m = load_run(run)
+    assert m["schema"] == 2 and "hil_best_metric" in m and "metric" in m["curves"]["hil"]
+    assert m["hil_best_metric"] == json.loads((run / "metrics.json").read_text())["hil_best_dist"]
+    paths = write_report([run], tmp_path / "report")
+    assert "HIL-SERL" in paths["txt"].read_text()

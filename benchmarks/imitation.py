@@ -1,0 +1,143 @@
+"""Imitation arms beside HIL-SERL, at the same expert effort, so "what RL adds" is a row.
+
+    .venv/bin/python benchmarks/imitation.py runs/budget_push [--budget 20000] [--episodes 100]
+
+For each seed run under the folder (a push run with interventions, made with ``--save-at``):
+
+- **BC**: the actor regressed onto the run's own corrections (its 60 demonstrations);
+- **HG-DAgger**: BC on the demonstrations plus the interventions HIL-SERL took up to
+  ``--budget`` online steps (the expert's takeovers, from the run's replay);
+- **DAgger oracle**: the clone rolls out, the expert labels every state it visits, the labels
+  join the data, and the clone is refitted, until it holds as many expert labels as HIL-SERL
+  used by ``--budget`` (demonstrations plus interventions);
+- **HIL-SERL** at ``--budget``: the run's own actor then (``budget/hil_step<B>_final.pt``).
+
+Every policy is graded on the task's test seeds (``--episodes``), pooled over seeds with a
+Wilson 95 % interval, each beside its expert labels. The clones are the run's actor (its
+``--hidden``, obs scale), fitted by the BC term SAC+BC uses (MSE of tanh(mean) onto the expert
+action), Adam 3e-4, batch 256; deterministic under the seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import sys
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from eval.stats import wilson_interval
+from hilserl import tasks
+from hilserl.core.evaluate import Evaluator
+from hilserl.core.io import read_json, safe_torch_load
+from hilserl.core.policies import TorchPolicy, load_actor
+from hilserl.core.seeding import TEST_SEED_START, torch_gen
+from hilserl.experiment.build import Dims
+from hilserl.learners.nets import Actor
+from hilserl.learners.optim import flat_adam
+from hilserl.learners.replay import Batch
+from hilserl.learners.sac import bc_loss
+
+DAGGER_SEEDS = 7_000_000  # the oracle's rollouts: never a training, validation or test seed
+
+
+def fit(actor: Actor, obs: torch.Tensor, act: torch.Tensor, steps: int, seed: int) -> Actor:
+    opt, g = flat_adam(actor, 3e-4), torch_gen(seed, "imitation/batches", "cpu")
+    zeros = torch.zeros(256)
+    for _ in range(steps):
+        i = torch.randint(obs.shape[0], (256,), generator=g)
+        loss = bc_loss(actor, Batch(obs[i], act[i], zeros, obs[i], zeros, zeros))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return actor.eval()
+
+
+def new_actor(cfg: dict, dims: Dims, seed: int) -> Actor:
+    gen = torch_gen(seed, "imitation/init", "cpu")
+    return Actor(dims.obs_dim, dims.act_dim, tuple(cfg["hidden"]), cfg["activation"], -3.0, gen,
+                 dims.obs_scale)  # fmt: skip
+
+
+def interventions(run: Path, dims: Dims, n_demo: int, budget: int):
+    """The expert's online takeovers up to ``budget``: rows after the demonstrations in the
+    replay's permanent region, in the order they were taken."""
+    snap = safe_torch_load(run / "state" / "hil.pt")
+    curve = snap["result"]["curve"]
+    k = dict(zip(curve["steps"], curve["interventions"], strict=True))[budget]
+    rows = snap["replay"]["data"][n_demo : n_demo + k]
+    return rows[:, : dims.obs_dim], rows[:, dims.obs_dim : dims.obs_dim + dims.act_dim]
+
+
+def dagger(spec, expert, actor_fn, obs, act, labels: int, seed: int, steps: int) -> Actor:
+    """Refit on aggregated expert labels of the clone's own states until ``labels`` of them."""
+    actor = fit(actor_fn(), obs, act, steps, seed)
+    env, s = spec.make_env(), DAGGER_SEEDS + 1000 * seed
+    while obs.shape[0] < labels:
+        new_o, new_a = [], []
+        while len(new_o) < min(1000, labels - obs.shape[0]):
+            o, _ = env.reset(seed=s)
+            s += 1
+            done = False
+            while not done and len(new_o) < labels - obs.shape[0]:
+                new_o.append(o)
+                new_a.append(np.asarray(expert.act(o), np.float32))
+                a = TorchPolicy(actor).act(o[None])[0]
+                o, _, term, trunc, _ = env.step(a)
+                done = term or trunc
+        obs = torch.cat([obs, torch.as_tensor(np.asarray(new_o, np.float32))])
+        act = torch.cat([act, torch.as_tensor(np.asarray(new_a))])
+        actor = fit(actor_fn(), obs, act, steps, seed)
+    env.close()
+    return actor
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("root")
+    p.add_argument("--budget", type=int, default=20_000)
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--steps", type=int, default=5_000, help="gradient steps per fit")
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    rows: dict[str, list] = {}
+    found = Path(a.root).glob(f"*/budget/hil_step{a.budget}_final.pt")
+    runs = sorted(r.parent.parent for r in found)
+    for run in runs:
+        cfg = read_json(run / "config.json")
+        spec, seed = tasks.get(cfg["env_id"]), int(cfg["seed"])
+        dims = Dims.of(spec)
+        corr = safe_torch_load(run / "corrections.pt")
+        obs, act = corr["obs"], corr["action"]
+        iv_o, iv_a = interventions(run, dims, obs.shape[0], a.budget)
+        make = functools.partial(new_actor, cfg, dims, seed)
+        labels = obs.shape[0] + iv_o.shape[0]
+        policies = {
+            "BC (demonstrations)": (fit(make(), obs, act, a.steps, seed), obs.shape[0]),
+            "HG-DAgger (+ interventions)": (
+                fit(make(), torch.cat([obs, iv_o]), torch.cat([act, iv_a]), a.steps, seed), labels),
+            "DAgger oracle (same labels)": (
+                dagger(spec, spec.make_expert(), make, obs, act, labels, seed, a.steps), labels),
+            f"HIL-SERL at {a.budget:,}": (
+                load_actor(run / "budget" / f"hil_step{a.budget}_final.pt"), labels),
+        }  # fmt: skip
+        ev = Evaluator(spec, range(TEST_SEED_START, TEST_SEED_START + a.episodes))
+        for name, (pol, n) in policies.items():
+            r = ev(TorchPolicy(pol))
+            rows.setdefault(name, []).append((seed, r.successes, r.n, n))
+            print(f"seed {seed}  {name:<30} {r.successes}/{r.n}  expert labels {n:,}", flush=True)
+        ev.close()
+    print("\npooled over seeds (test success, Wilson 95%), mean expert labels:")
+    for name, rs in rows.items():
+        k, n = sum(r[1] for r in rs), sum(r[2] for r in rs)
+        lo, hi = wilson_interval(k, n)
+        per = " ".join(f"{s}:{kk / nn:.2f}" for s, kk, nn, _ in rs)
+        labels = np.mean([r[3] for r in rs])
+        print(f"  {name:<30} {k}/{n} {k / n:.2f} [{lo:.2f}, {hi:.2f}]  {labels:,.0f}  ({per})")
+    return 0 if rows else 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
