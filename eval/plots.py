@@ -235,3 +235,49 @@ def classifier_exploitation(runs: list[dict]):
                "false-positive endings / online episodes")  # fmt: skip
     fig.suptitle("learned reward: episodes ended on a false positive, per eval interval")
     return fig
+
+
+def suite_figure(suite: dict):
+    """The suite (``eval.suite.build_suite``): per task, each arm's final test success pooled
+    over seeds with its Wilson 95 % interval; beside it, each arm's aggregate normalised score
+    (IQM over task x seed, 0 = random, 1 = expert) with its stratified-bootstrap 95 % interval."""
+    rows, arms = suite["tasks"], ("prior", "scratch", "hil")
+    fig, (ax, ax_agg) = plt.subplots(
+        1, 2, figsize=(max(8.5, 1.4 * len(rows) + 4.5), 4.8), layout="constrained",
+        gridspec_kw={"width_ratios": [max(len(rows), 2), 1.3]},
+    )  # fmt: skip
+    width = 0.8 / len(arms)
+    for i, arm in enumerate(arms):
+        cells = [(x, r["arms"][arm]) for x, r in enumerate(rows) if r["arms"][arm]]
+        if not cells:
+            continue
+        x = np.array([c[0] for c in cells]) + (i - (len(arms) - 1) / 2) * width
+        rate = np.array([c["success_rate"] for _, c in cells])
+        lo = np.array([c["ci_lo"] for _, c in cells])
+        hi = np.array([c["ci_hi"] for _, c in cells])
+        err = np.maximum([rate - lo, hi - rate], 0)
+        ax.bar(x, rate, width, yerr=err, capsize=3, color=COLORS[arm], label=ARM_NAMES[arm])
+    ax.set_xticks(range(len(rows)), [r["task"] for r in rows], rotation=20, ha="right")
+    ax.set_ylabel("final test success (pooled over seeds, 95% CI)")
+    ax.set_ylim(0, 1.05)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize="small")
+    agg = suite["aggregate"]
+    for y, arm in enumerate(a for a in arms if a in agg):
+        v, (lo, hi) = agg[arm]["iqm"]["value"], agg[arm]["iqm"]["ci"]
+        ax_agg.barh(y, v, color=COLORS[arm], alpha=0.8)
+        err = [[max(v - lo, 0.0)], [max(hi - v, 0.0)]]
+        ax_agg.errorbar(v, y, xerr=err, fmt="o", color="black", capsize=4)
+    shown = [a for a in arms if a in agg]
+    ax_agg.set_yticks(range(len(shown)), [ARM_NAMES[a] for a in shown])
+    ax_agg.axvline(0, color="gray", lw=1, ls=":")
+    ax_agg.axvline(1, color="gray", lw=1, ls="--")
+    lows = [agg[a]["iqm"]["ci"][0] for a in shown] + [0.0]
+    highs = [agg[a]["iqm"]["ci"][1] for a in shown] + [1.0]
+    ax_agg.set_xlim(min(lows) - 0.05, max(highs) + 0.05)
+    ax_agg.set_xlabel("normalised score, IQM\n(0 = random, 1 = expert)")
+    ax_agg.grid(axis="x", alpha=0.3)
+    runs = max((a["runs"] for a in agg.values()), default=0)
+    ax_agg.set_title(f"aggregate over {runs} runs, 95% CI", fontsize="medium")
+    fig.suptitle(f"the suite: {len(rows)} tasks")
+    return fig

@@ -53,9 +53,16 @@ def cmd_export(ns: argparse.Namespace) -> int:
 
 
 def cmd_tasks(ns: argparse.Namespace) -> int:
-    from hilserl.tasks import SUITE
+    from hilserl.cli.tasks_table import tasks_table
+    from hilserl.experiment.suite import tasks_with_tags
 
-    print(tasks_table(list(SUITE.values()), measure=ns.measure))
+    if ns.measure is not None and not 1 <= ns.measure <= 100_000:
+        raise CliError(f"--measure must be in [1, 100000], got {ns.measure}")
+    specs = tasks_with_tags(ns.tag)
+    if not specs:  # known tags that no task has together: an empty answer, not bad input
+        print(f"no suite task has every tag of: {' '.join(ns.tag)}")
+        return 0
+    print(tasks_table(specs, measure=ns.measure or 0))
     return 0
 
 
@@ -115,7 +122,10 @@ def cmd_report(ns: argparse.Namespace) -> int:
     if not find_runs(dirs):
         raise CliError(f"no finished runs (metrics.json) under {' '.join(ns.dirs)}")
     out = Path(ns.out) if ns.out else dirs[0] / "report"
-    paths = write_report(dirs, out)
+    from hilserl.cli.suite_report import is_suite, write_suite_report
+
+    # several tasks' runs (a `hilserl suite` folder): the suite table; one task's: its ledger
+    paths = (write_suite_report if is_suite(dirs) else write_report)(dirs, out)
     print(paths["txt"].read_text(), end="")
     print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
     return 0
@@ -201,6 +211,14 @@ def cmd_sweep(ns: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_suite(ns: argparse.Namespace) -> int:
+    from hilserl.experiment.suite import suite
+
+    suite(ns.tasks, ns.seeds, Path(ns.out), arms=ns.arms, workers=ns.workers, backend=ns.backend,
+          ray_address=ns.ray_address, smoke=ns.smoke, force=ns.force, quiet=ns.quiet)  # fmt: skip
+    return 0
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -258,32 +276,3 @@ def cmd_render(ns: argparse.Namespace) -> int:
         dists = ", ".join(f"{d:.3f}" for d in per_seed.values())
         print(f"  {name:>8}: final distance {dists} m")
     return 0
-
-
-def tasks_table(specs, measure: int = 0) -> str:
-    """The suite as a table; with ``measure`` > 0 the calibration figures are measured anew."""
-    from hilserl.experiment.baseline import baseline
-
-    head = ["task", "env id", "threshold", "success radius", "horizon", "budgets hil/scratch",
-            "random final", "expert final"]  # fmt: skip
-    rows = []
-    for spec in specs:
-        cal = dict(spec.calibration)
-        if measure > 0:
-            for pol in ("random", "expert"):
-                r = baseline(BaselineConfig(policy=pol, env_id=spec.env_id, episodes=measure))
-                cal[f"{pol}_final"] = r["mean_final_distance"]
-                cal[f"{pol}_success"] = r["success_rate"]
-
-        def fig(k, cal=cal):
-            v, win = cal.get(f"{k}_final"), cal.get(f"{k}_success")
-            return "-" if v is None else f"{v:.4g}" + ("" if win is None else f" ({win:.2f})")
-
-        b = spec.budgets
-        rows.append([spec.name, spec.env_id, f"{spec.threshold:g}", f"{spec.success_radius:g}",
-                     str(spec.max_episode_steps), f"{b.hil_steps:,}/{b.scratch_steps:,}",
-                     fig("random"), fig("expert")])  # fmt: skip
-    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
-    lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in [head, *rows]]
-    src = f"measured on {measure} seeds" if measure else "documented (`--measure N` re-measures)"
-    return "\n".join(lines) + f"\n\nfinal = mean final metric (success rate); {src}"

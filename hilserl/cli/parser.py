@@ -18,6 +18,7 @@ from hilserl.cli.commands import (
     cmd_render,
     cmd_report,
     cmd_run,
+    cmd_suite,
     cmd_sweep,
     cmd_tasks,
 )
@@ -103,17 +104,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"hilserl {hilserl.__version__}")
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
 
-    for add in (
-        _run_parser,
-        _baseline_parser,
-        _report_parser,
-        _grade_parser,
-        _export_parser,
-        _sweep_parser,
-        _render_parser,
-        _export_corrections_parser,
-        _tasks_parser,
-    ):
+    for add in (_run_parser, _baseline_parser, _report_parser, _grade_parser, _export_parser,
+                _sweep_parser, _suite_parser, _render_parser, _export_corrections_parser,
+                _tasks_parser):  # fmt: skip
         add(sub)
     return p
 
@@ -207,29 +200,37 @@ def _export_parser(sub) -> None:
 
 
 def _sweep_parser(sub) -> None:
-    s = _command(
-        sub,
-        cmd_sweep,
-        "sweep",
-        help="`hilserl run` over seeds (and one swept flag), then report",
-        description="Run flags take several values to sweep one of them, e.g. "
-        "--corr-episodes 5 60.",
-    )
-    s.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds")
-    s.add_argument("--workers", type=int, default=2, help="parallel runs (local backend)")
-    s.add_argument(
-        "--backend",
-        choices=["local", "ray"],
-        default="local",
-        help="local process pool, or Ray tasks",
-    )
-    s.add_argument(
-        "--ray-address",
-        default=None,
-        help="ray.init(address=...): omit for a local Ray, 'auto' for a cluster",
-    )
+    what = "`hilserl run` over seeds (and one swept flag), then report"
+    eg = "Run flags take several values to sweep one of them, e.g. --corr-episodes 5 60."
+    s = _command(sub, cmd_sweep, "sweep", help=what, description=eg)
+    _pool_flags(s)
     _config_flag(s)
     add_dataclass_args(s, RunConfig, skip=("seed", "resume", "video"), multi=True)
+
+
+def _pool_flags(p) -> None:
+    """A sweep's seeds and where its runs go (``sweep`` and ``suite``)."""
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds")
+    p.add_argument("--workers", type=int, default=2, help="parallel runs (local backend)")
+    backend = "local process pool, or Ray tasks"
+    p.add_argument("--backend", choices=["local", "ray"], default="local", help=backend)
+    ray = "ray.init(address=...): omit for a local Ray, 'auto' for a cluster"
+    p.add_argument("--ray-address", default=None, help=ray)
+
+
+def _suite_parser(sub) -> None:
+    what = "every task x seed x arm, one sweep per task, then the suite table and its score"
+    where = "; each task in OUT/<task>/seed<k> at its own budgets and preset; resumable, locked"
+    s = _command(sub, cmd_suite, "suite", help=what, description=what + where)
+    tags = "task names or tags (easy, medium, hard, dense, sparse, contact) [every task]"
+    s.add_argument("--tasks", nargs="+", default=[], metavar="TASK|TAG", help=tags)
+    s.add_argument("--arms", default="hil,scratch", help="online arms, comma-separated")
+    s.add_argument("--out", required=True, help="the suite folder")
+    _pool_flags(s)
+    flags = {"--smoke": "tiny budgets (a seconds-long check)", "--force": "redo finished runs",
+             "--quiet": "each task's sweep printout to OUT/<task>/sweep.log"}  # fmt: skip
+    for flag, help_ in flags.items():
+        s.add_argument(flag, action="store_true", help=help_)
 
 
 def _render_parser(sub) -> None:
@@ -272,13 +273,12 @@ def _tasks_parser(sub) -> None:
     t = _command(
         sub, cmd_tasks, "tasks", help="the suite: each task's threshold, radius, horizon, figures"
     )
-    t.add_argument(
-        "--measure",
-        type=int,
-        default=0,
-        metavar="N",
-        help="also roll out random and expert on N fresh seeds of each task and print them",
-    )
+    t.add_argument("--measure", type=int, default=None, metavar="N",
+                   help="also roll out random and expert on N (1 to 100000) fresh seeds of each "
+                   "task and print them")  # fmt: skip
+    t.add_argument("--tag", nargs="+", default=[], metavar="TAG",
+                   help="only the tasks with every tag given (easy, medium, hard, dense, sparse, "
+                   "contact)")  # fmt: skip
 
 
 def with_config_file(parser, argv: list[str], ns: argparse.Namespace) -> argparse.Namespace:

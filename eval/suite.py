@@ -1,0 +1,230 @@
+"""The suite table, from saved runs only: each task's arms side by side, and one normalised score
+over the whole suite.
+
+Per task, each arm's final success on the task's test seeds is pooled over the training seeds
+(every episode one Bernoulli draw) with a Wilson 95 % interval, beside its samples to threshold
+(the median over seeds; a seed that never clears counts as beyond any budget).
+
+The aggregate follows rliable (Agarwal et al. 2021): each run's final success rate ``s`` is
+normalised per task as ``(s - s_random) / (s_expert - s_random)``, 0 = the uniform-random policy,
+1 = the task's scripted expert; the random and expert success rates are the task's documented
+``calibration`` figures (``random_success``, ``expert_success``) where its spec has them, else 0
+and 1 (the suite's calibration bounds, random <= 0.05 and expert >= 0.98, keep that within 0.05 of
+the measured; a run's metrics.json records only the two policies' mean final *metric*, which is in
+each task's own units and so cannot be pooled across tasks). Over all task x seed scores, per arm:
+the interquartile mean, the mean and the optimality gap (mean shortfall below 1), each with a
+stratified-bootstrap 95 % interval that resamples the seeds within each task (2,000 resamples,
+fixed seed: the same folder always gives the same numbers).
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+
+from eval.runs import ARMS, check_comparable
+from eval.stats import aggregate, wilson_interval
+
+REPS, BOOT_SEED = 2000, 0
+SHORT = {"prior": "prior", "scratch": "scratch", "hil": "HIL-SERL"}
+STATS = (("iqm", "IQM"), ("mean", "mean"), ("optimality_gap", "optimality gap"))
+
+
+def task_of(run: dict) -> str:
+    """The run's task by its suite name where it recorded one (else its env id)."""
+    return run.get("task") or run["env_id"]
+
+
+def _spec(task: str):
+    from hilserl.tasks import SUITE
+
+    return SUITE.get(task) or next((s for s in SUITE.values() if s.env_id == task), None)
+
+
+def reference_success(task: str) -> dict:
+    """The random and expert success rates a task's scores are normalised by, and their source."""
+    spec = _spec(task)
+    cal = dict(spec.calibration) if spec is not None else {}
+    ref = {}
+    for who, default in (("random", 0.0), ("expert", 1.0)):
+        v = cal.get(f"{who}_success")
+        ref[who], ref[f"{who}_from"] = (default, "default") if v is None else (
+            float(v), "calibration")  # fmt: skip
+    if ref["expert"] <= ref["random"]:
+        raise ValueError(f"task {task!r}: expert success {ref['expert']} is not above random "
+                         f"success {ref['random']}; its scores cannot be normalised")  # fmt: skip
+    return ref
+
+
+def normalise(s: float, s_random: float, s_expert: float) -> float:
+    """A success rate on the 0 = random, 1 = expert scale (not clipped: > 1 beats the expert)."""
+    if s_expert <= s_random:
+        raise ValueError(f"expert success {s_expert} must exceed random success {s_random}")
+    return (s - s_random) / (s_expert - s_random)
+
+
+def _test_n(run: dict) -> int:
+    """Episodes each success count is out of: the run's test set (config.json's test_episodes),
+    else n_pooled (runs from before the test set had its own size)."""
+    try:
+        cfg = json.loads((Path(run["run_dir"]) / "config.json").read_text(encoding="utf-8"))
+        n = cfg.get("test_episodes") if isinstance(cfg, dict) else None
+    except (KeyError, TypeError, OSError, ValueError):
+        n = None
+    return int(n or run["n_pooled"])
+
+
+def _arm_result(run: dict, arm: str) -> tuple[int, int | None] | None:
+    """(final successes, samples to threshold) of one run's arm; None where it did not run."""
+    if arm == "prior":
+        return run["prior_successes"], 0 if run["prior_eval_metric"] < run["threshold"] else None
+    if run.get(f"{arm}_final_successes") is None:
+        return None
+    return run[f"{arm}_final_successes"], run[f"{arm}_steps_to_threshold"]
+
+
+def _arm_cell(runs: list[dict], arm: str, ref: dict) -> dict | None:
+    got = [(r, res) for r in runs if (res := _arm_result(r, arm)) is not None]
+    if not got:
+        return None
+    ns = [_test_n(r) for r, _ in got]
+    k, n = sum(res[0] for _, res in got), sum(ns)
+    lo, hi = wilson_interval(k, n)
+    steps = [res[1] for _, res in got]
+    median = statistics.median(float("inf") if s is None else s for s in steps)
+    rates = [res[0] / m for (_, res), m in zip(got, ns, strict=True)]
+    return {"successes": k, "n": n, "success_rate": k / n, "ci_lo": lo, "ci_hi": hi,
+            "median_steps_to_threshold": None if median == float("inf") else median,
+            "cleared": sum(s is not None for s in steps), "seeds": [r["seed"] for r, _ in got],
+            "per_seed_success": rates, "per_seed_score": [
+                normalise(s, ref["random"], ref["expert"]) for s in rates]}  # fmt: skip
+
+
+def task_row(task: str, runs: list[dict]) -> dict:
+    check_comparable(runs)  # one task's seeds pool only with alike budgets and episode counts
+    spec, ref = _spec(task), reference_success(task)
+    return {"task": task, "tags": list(spec.tags) if spec is not None else [],
+            "seeds": sorted(r["seed"] for r in runs), "reference": ref,
+            "arms": {a: _arm_cell(runs, a, ref) for a in ARMS}}  # fmt: skip
+
+
+def _order(task: str) -> tuple:
+    from hilserl.tasks import SUITE
+
+    names = list(SUITE)
+    return (names.index(task), "") if task in names else (len(names), task)
+
+
+def build_suite(runs: list[dict], reps: int = REPS, seed: int = BOOT_SEED) -> dict:
+    """The suite table and, per arm, the aggregate normalised score over task x seed."""
+    if not runs:
+        raise ValueError("no finished runs to report")
+    by_task: dict[str, list[dict]] = {}
+    for r in runs:
+        by_task.setdefault(task_of(r), []).append(r)
+    rows = [task_row(t, by_task[t]) for t in sorted(by_task, key=_order)]
+    agg = {}
+    for arm in ARMS:
+        scores = {r["task"]: r["arms"][arm]["per_seed_score"] for r in rows if r["arms"][arm]}
+        if scores:
+            agg[arm] = {**aggregate(scores, reps=reps, seed=seed), "tasks": len(scores)}
+    return {"tasks": rows, "aggregate": agg, "bootstrap": {"reps": reps, "seed": seed},
+            "runs": len(runs)}  # fmt: skip
+
+
+# ----------------------------------------------------------------------------- rendering
+
+
+def _cell(c: dict | None) -> str:
+    if c is None:
+        return "-"
+    return (f"{c['successes']}/{c['n']} = {c['success_rate']:.2f} "
+            f"[{c['ci_lo']:.2f}, {c['ci_hi']:.2f}]")  # fmt: skip
+
+
+def _steps(c: dict | None) -> str:
+    if c is None:
+        return "-"
+    m = c["median_steps_to_threshold"]
+    return "not reached" if m is None else f"{m:,.0f} ({c['cleared']}/{len(c['seeds'])})"
+
+
+def _ref(ref: dict) -> str:
+    mark = {"calibration": "", "default": "*"}
+    return (f"{ref['random']:.2f}{mark[ref['random_from']]} / "
+            f"{ref['expert']:.2f}{mark[ref['expert_from']]}")  # fmt: skip
+
+
+def _columns():
+    cols = [("task", lambda r: r["task"]), ("tags", lambda r: " ".join(r["tags"]) or "-"),
+            ("seeds", lambda r: str(len(r["seeds"])))]  # fmt: skip
+    cols += [(SHORT[a], lambda r, a=a: _cell(r["arms"][a])) for a in ARMS]
+    cols += [(f"{SHORT[a]} samples", lambda r, a=a: _steps(r["arms"][a])) for a in ARMS]
+    return [*cols, ("random / expert", lambda r: _ref(r["reference"]))]
+
+
+def _interval(s: dict) -> str:
+    return f"{s['value']:.2f} [{s['ci'][0]:.2f}, {s['ci'][1]:.2f}]"
+
+
+def aggregate_lines(suite: dict) -> list[str]:
+    """One line per arm: IQM, mean and optimality gap of the normalised scores, with intervals."""
+    lines = []
+    for arm, a in suite["aggregate"].items():
+        figs = "  ".join(f"{label} {_interval(a[k])}" for k, label in STATS)
+        lines.append(f"{SHORT[arm]:<8}  {figs}  ({a['tasks']} tasks, {a['runs']} runs)")
+    return lines
+
+
+def _head(suite: dict) -> tuple[str, str]:
+    b = suite["bootstrap"]
+    return (
+        f"suite: {len(suite['tasks'])} tasks, {suite['runs']} runs. prior, scratch, HIL-SERL: "
+        "final success k/N on each task's test seeds, pooled over training seeds [Wilson 95% "
+        "CI]\nsamples: online samples to threshold, median over seeds (seeds that reached it); "
+        "random / expert: the success rates a score is normalised by",
+        "aggregate normalised score (0 = random, 1 = expert; each run's final success), over "
+        f"task x seed, 95% CI by stratified bootstrap ({b['reps']:,} resamples of the seeds "
+        f"within each task, seed {b['seed']}):",
+    )
+
+
+FOOT = ("* no calibration figure: the reference is 0 (random) or 1 (expert); "
+        "see docs/suite.md")  # fmt: skip
+
+
+def to_text(suite: dict) -> str:
+    cols = _columns()
+    table = [[h for h, _ in cols], *([f(r) for _, f in cols] for r in suite["tasks"])]
+    widths = [max(len(row[i]) for row in table) for i in range(len(cols))]
+    head, agg = _head(suite)
+    lines = [head, *("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
+                     for row in table), "", agg]  # fmt: skip
+    lines += ["  " + line for line in aggregate_lines(suite)]
+    return "\n".join([*lines, FOOT, *_unfinished(suite)]) + "\n"
+
+
+def to_markdown(suite: dict) -> str:
+    cols = _columns()
+    head, agg = _head(suite)
+    lines = [f"## The suite\n\n{head}\n", "| " + " | ".join(h for h, _ in cols) + " |",
+             "|" + "---|" * len(cols)]  # fmt: skip
+    lines += ["| " + " | ".join(f(r) for _, f in cols) + " |" for r in suite["tasks"]]
+    lines += ["", agg, "", "| arm | " + " | ".join(lbl for _, lbl in STATS) + " | tasks | runs |",
+              "|" + "---|" * (len(STATS) + 3)]  # fmt: skip
+    for arm, a in suite["aggregate"].items():
+        figs = " | ".join(_interval(a[k]) for k, _ in STATS)
+        lines.append(f"| {SHORT[arm]} | {figs} | {a['tasks']} | {a['runs']} |")
+    return "\n".join([*lines, "", FOOT, *_unfinished(suite)]) + "\n"
+
+
+def to_json(suite: dict) -> str:
+    return json.dumps(suite, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def _unfinished(suite: dict) -> list[str]:
+    left = suite.get("unfinished") or []
+    if not left:
+        return []
+    return [f"not counted (unfinished): {len(left)} run(s)", *(f"  {u}" for u in left)]
