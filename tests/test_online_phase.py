@@ -223,3 +223,18 @@ def test_a_run_folder_of_metrics_schema_1_still_reports(tmp_path):
     assert m["hil_best_metric"] == json.loads((run / "metrics.json").read_text())["hil_best_dist"]
     paths = write_report([run], tmp_path / "report")
     assert "HIL-SERL" in paths["txt"].read_text()
+
+
+def test_success_counts_are_out_of_the_test_episodes_when_validation_differs(tmp_path):
+    """Push validates on 50 episodes and tests on 100: every count and interval is out of the
+    test set (n_pooled), the validation size is its own key, and the ledger builds."""
+    from hilserl.api import run
+    from hilserl.cli.report import write_report
+
+    m = run("pusher_reach", tmp_path / "r", corr_episodes=4, prior_steps=200, hil_steps=200,
+            scratch_steps=200, eval_interval=100, eval_episodes=5, test_episodes=12,
+            learning_starts=50, batch_size=64, quiet=True, parallel_arms=False)  # fmt: skip
+    assert (m["n_pooled"], m["n_validation"]) == (12, 5)
+    assert 0 <= m["prior_successes"] <= 12
+    text = write_report([tmp_path / "r"], tmp_path / "rep")["txt"].read_text()
+    assert "/12 " in text and "/5 " not in text

@@ -76,7 +76,9 @@ def build_metrics(
         "corr_episodes": cfg.corr_episodes,
         "corr_transitions": int(corr["obs"].shape[0]),
         "expert_return": float(corr["episode_return"].mean()),
-        "n_pooled": cfg.eval_episodes,
+        # every success count is out of the test episodes (validation: the curve, the choice)
+        "n_pooled": tests["prior"]["n"],
+        "n_validation": cfg.eval_episodes,
         "hil_steps": cfg.hil_steps,
         "eval_interval": cfg.eval_interval,
         "scratch_steps": cfg.scratch_steps,
