@@ -53,7 +53,8 @@ def main(argv=None) -> int:
         for name, scale in (("none", None), ("fixed", OBS_SCALE)):
             pol = TorchPolicy(clone(corr, seed, args.steps, scale))
             print(
-                f"{seed:>4}  {name:>5}  {val(pol).mean_metric:>14.4f}  {test(pol).mean_metric:>8.4f}",
+                f"{seed:>4}  {name:>5}  {val(pol).mean_metric:>14.4f}  "
+                f"{test(pol).mean_metric:>8.4f}",
                 flush=True,
             )
     return 0

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hilserl.config import ARMS as ONLINE_ARMS
 from hilserl.config import RunConfig, seed_sets
 from hilserl.core.evaluate import Evaluator
 from hilserl.core.policies import TorchPolicy
@@ -205,7 +206,7 @@ def main(argv=None) -> int:
     if args.run:
         m = json.loads((Path(args.run) / "metrics.json").read_text())
         wc = m["wall_clock"]
-        evals = sum(len(m["curves"][a]["steps"]) for a in ("hil", "scratch"))
+        evals = sum(len(m["curves"][a]["steps"]) for a in ONLINE_ARMS)
         print(f"\nphases of {args.run} (seconds):")
         for k, v in wc.items():
             print(f"  {k:>16} {v:8.1f}")

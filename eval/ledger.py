@@ -18,6 +18,7 @@ from eval.stats import (
     stratified_bootstrap,
     wilson_interval,
 )
+from hilserl.config import ARMS as ONLINE_ARMS
 
 # ----------------------------------------------------------------------------- the ledger
 
@@ -109,7 +110,7 @@ def _iqm(rates: list[float]) -> dict:
 
 def _summary(ablation: dict, rows: list[dict], diffs: list[dict]) -> str:
     parts = []
-    for arm in ("hil", "scratch"):
+    for arm in ONLINE_ARMS:
         if arm not in ablation:
             continue
         ab, name = ablation[arm], ARM_NAMES[arm]

@@ -9,6 +9,8 @@ import io
 import os
 from pathlib import Path
 
+from hilserl.config import ARMS as ONLINE_ARMS
+
 
 def _mplconfigdir() -> Path:
     # matplotlib caches fonts under $HOME by default; keep that inside the (git-ignored) project
@@ -54,7 +56,7 @@ def png_bytes(fig) -> bytes:
 
 def run_curve(metrics: dict):
     """One run: each arm's eval curve, the prior as a dot at step 0, threshold and random lines."""
-    curves = {arm: metrics["curves"][arm] for arm in ("hil", "scratch") if arm in metrics["curves"]}
+    curves = {arm: metrics["curves"][arm] for arm in ONLINE_ARMS if arm in metrics["curves"]}
     iv = curves.get("hil", {}).get("interventions")
     with_iv = bool(iv) and iv[-1] > 0
     if with_iv:  # a second panel: the stand-in human's intervention rate over online steps
@@ -119,7 +121,7 @@ def multi_seed_curves(runs: list[dict]):
         layout="constrained",
     )
     for ax, (swept, group) in zip(axes[0], groups, strict=True):
-        for arm in ("hil", "scratch"):
+        for arm in ONLINE_ARMS:
             curves = [r["curves"][arm] for r in group if arm in r["curves"]]
             if not curves:
                 continue

@@ -12,15 +12,17 @@ import os
 from collections.abc import Iterable
 from pathlib import Path
 
+from hilserl.config import ARMS as ONLINE_ARMS
 from hilserl.experiment.metrics import upgrade
 
-ARMS = ("prior", "scratch", "hil")
+# the policies a ledger shows: the prior alone, then the online arms (scratch first)
+ARMS = ("prior", *reversed(ONLINE_ARMS))
 ARM_NAMES = {"prior": "prior alone", "scratch": "scratch", "hil": "HIL-SERL"}
 # the keys of metrics.json this module reads; extra keys (label, swept, ...) pass through
 REQUIRED_KEYS = (
     "seed", "env_id", "threshold", "success_radius", "n_pooled", "random_eval_metric",
     "prior_eval_metric", "prior_successes", "curves", "hil_steps", "scratch_steps",
-    *(f"{arm}_{key}" for arm in ("hil", "scratch") for key in ("steps_to_threshold", "best_metric",
+    *(f"{arm}_{key}" for arm in ONLINE_ARMS for key in ("steps_to_threshold", "best_metric",
       "best_step", "successes", "final_metric", "final_successes")),
 )  # fmt: skip
 
