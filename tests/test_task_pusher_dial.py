@@ -1,0 +1,297 @@
+"""pusher_dial: the env's contract, its physics (the one contact, honest and shallow), its expert,
+and its calibration.
+
+Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration's are in
+``hilserl.tasks.calibration``; the others are arbitrary and small.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import mujoco
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.wrappers import TimeLimit
+
+from hilserl.tasks import calibration
+from hilserl.tasks import pusher_dial as pd
+from hilserl.tasks.arm2link import REACH
+from hilserl.tasks.pusher_dial import SPEC, PusherDialEnv
+from scripted_expert.pusher_dial import CONTACT, DialExpert
+
+PIN_SEEDS = range(7_000_000, 7_000_050)
+RANDOM_SEEDS = range(7_100_000, 7_100_100)
+BENIGN = ("Box observation space m", "different from the unwrapped version")
+
+
+def random_actions(seed: int, n: int = pd.MAX_EPISODE_STEPS) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(-1, 1, (n, 2))
+
+
+def geom(env, name: str) -> int:
+    return mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_GEOM, name)
+
+
+def contacts(env) -> set[tuple[int, int]]:
+    d = env.data
+    return {(c.geom1, c.geom2) for c in d.contact[: d.ncon]}
+
+
+def success_rate(policy, seeds) -> float:
+    return float(calibration.rollout(SPEC, policy, seeds)["success"].mean())
+
+
+# ---- the gymnasium contract ------------------------------------------------------------------
+@pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
+def test_check_env_is_clean(wrapped):
+    env = SPEC.make_env(render_mode="rgb_array", width=64, height=64)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env if wrapped else env.unwrapped)
+    assert isinstance(env, TimeLimit) and env.spec.max_episode_steps == pd.MAX_EPISODE_STEPS
+    unexpected = [str(w.message) for w in caught if not any(b in str(w.message) for b in BENIGN)]
+    assert not unexpected
+
+
+def test_observation_layout_matches_the_physics():
+    env = PusherDialEnv()
+    obs, _ = env.reset(seed=3)
+    for a in random_actions(3, 20):
+        obs, *_ = env.step(a)
+    q, tip, th, t = env.arm_q(), env.fingertip(), env.angle(), env.target_angle
+    err = pd.wrap(t - th)
+    expected = np.concatenate(
+        [np.cos(q), np.sin(q), env.arm_qvel(), tip, env.pivot()]
+        + [[np.cos(th), np.sin(th), env.angular_velocity(), np.cos(t), np.sin(t)]]
+        + [[np.sin(err), np.cos(err)], env.handle() - tip, env.target_end() - env.bar_end()]
+    )
+    assert obs.shape == (pd.OBS_DIM,) and obs.dtype == np.float32
+    np.testing.assert_allclose(obs, expected, atol=1e-6)
+    assert env.observation_space.contains(obs) and len(pd.OBS_SCALE) == pd.OBS_DIM
+    # the handle and the bar's end are where the bar's angle puts them
+    e = np.array([np.cos(th), np.sin(th)])
+    np.testing.assert_allclose(env.handle(), env.pivot() + pd.HANDLE * e, atol=1e-9)
+    np.testing.assert_allclose(env.bar_end(), env.pivot() + pd.BAR_LENGTH * e, atol=1e-9)
+
+
+def test_layout_follows_the_spec_and_no_episode_starts_solved():
+    env = PusherDialEnv()
+    radii, turns = [], []
+    for s in range(300):
+        _, info = env.reset(seed=s)
+        radii.append(np.linalg.norm(env.pivot()))
+        turns.append(abs(info["angle_error"]))
+        assert not info["is_success"]
+        assert info["distance"] == pytest.approx(pd.BAR_LENGTH * abs(info["angle_error"]))
+    radii, turns = np.array(radii), np.array(turns)
+    assert radii.min() >= pd.PIVOT_MIN_RADIUS and radii.max() <= pd.PIVOT_MAX_RADIUS
+    assert turns.min() >= pd.TURN_MIN and turns.max() <= pd.TURN_MAX
+    # the whole bar stays in the reach, off the shoulder's centre, at every angle
+    assert radii.max() + pd.BAR_LENGTH < REACH and radii.min() - pd.BAR_LENGTH >= 0.03
+
+
+def test_same_seed_same_trajectory():
+    a, b = PusherDialEnv(), PusherDialEnv()
+    acts = random_actions(0, 40)
+    for env in (a, b):
+        env.reset(seed=11)
+    for act in acts:
+        oa, ra, *_ = a.step(act)
+        ob, rb, *_ = b.step(act)
+        np.testing.assert_array_equal(oa, ob)
+        assert ra == rb
+
+
+def test_bad_settings_and_actions_are_rejected():
+    with pytest.raises(ValueError, match="reward_type"):
+        PusherDialEnv(reward_type="shaped")
+    with pytest.raises(ValueError, match="success_radius"):
+        PusherDialEnv(success_radius=0.05)  # bars would start inside the success arc
+    env = PusherDialEnv()
+    env.reset(seed=0)
+    for bad in (np.zeros(3), np.array([np.nan, 0.0])):
+        with pytest.raises(ValueError):
+            env.step(bad)
+
+
+@pytest.mark.parametrize("reward_type", ["dense", "sparse"])
+def test_reward_terms_sum_to_the_reward(reward_type):
+    env = PusherDialEnv(reward_type=reward_type)
+    for seed in range(4):
+        env.reset(seed=seed)
+        for a in random_actions(seed, 50):
+            _, r, _, _, info = env.step(a)
+            terms = {k: v for k, v in info.items() if k.startswith("reward_")}
+            assert r == pytest.approx(sum(terms.values()), abs=1e-12)
+            rd, rn = -info["distance"], -0.5 * info["tip_to_handle"]
+            assert info["dense_reward"] == pytest.approx(rd + rn - 0.1 * float(a @ a))
+            assert info["progress_cost"] == pytest.approx(-(rd + rn))
+            if reward_type == "sparse":
+                assert set(terms) == {"reward_success"} and r == float(info["is_success"])
+            else:
+                assert set(terms) == {"reward_dist", "reward_near", "reward_ctrl"}
+
+
+def test_sparse_and_terminate_on_success_ends_on_the_first_success():
+    env, expert = PusherDialEnv(reward_type="sparse", terminate_on_success=True), DialExpert()
+    obs, _ = env.reset(seed=21)
+    for _ in range(pd.MAX_EPISODE_STEPS):
+        obs, r, term, _, info = env.step(expert.act(obs))
+        assert term == info["is_success"] and r == float(term)
+        if term:
+            break
+    assert term and info["distance"] < env.success_radius
+
+
+# ---- physics ---------------------------------------------------------------------------------
+def test_model_constants_and_a_sane_dial():
+    env = PusherDialEnv()
+    m = env.model
+    assert m.opt.timestep == pd.TIMESTEP and env.frame_skip == pd.FRAME_SKIP
+    assert env.dt == pytest.approx(0.02) and m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    bar = geom(env, "bar")
+    assert m.geom_size[bar, 0] == pd.BAR_RADIUS
+    assert m.geom_size[bar, 1] == pytest.approx(pd.BAR_LENGTH / 2)  # capsule half-length
+    assert m.geom_size[geom(env, "fingertip"), 0] == pd.FINGERTIP_RADIUS
+    assert m.body_mass[env._dial] == pytest.approx(0.03)
+    dof = env._dial_dof
+    assert (m.dof_armature[dof], m.dof_damping[dof], m.dof_frictionloss[dof]) == (0, 0.001, 0.0023)
+    env.reset(seed=0)
+    unit, column = np.zeros(m.nv), np.zeros(m.nv)
+    unit[dof] = 1.0
+    mujoco.mj_mulM(m, env.data, column, unit)
+    # the dial's own inertia about its pivot (4.0e-5 kg m^2), not the arm's armature of 1
+    np.testing.assert_allclose(column, 4.0e-5 * unit, rtol=0.01)
+    np.testing.assert_array_equal(m.pair_solref, [[0.01, 1.0]])
+
+
+def test_only_the_fingertip_bar_pair_can_touch_and_links_pass_over():
+    env = PusherDialEnv()
+    m = env.model
+    assert not (m.geom_contype.any() or m.geom_conaffinity.any())  # no automatic contacts
+    assert m.npair == 1
+    pair = (int(m.pair_geom1[0]), int(m.pair_geom2[0]))
+    assert pair == (geom(env, "fingertip"), geom(env, "bar"))
+    env.reset(seed=0)
+    bar_top = env.data.geom_xpos[geom(env, "bar"), 2] + pd.BAR_RADIUS
+    for link in ("link0", "link1"):
+        g = geom(env, link)
+        assert env.data.geom_xpos[g, 2] - m.geom_size[g, 0] > bar_top  # one layer above
+    assert env.fingertip_height() == pytest.approx(env.data.xpos[env._dial, 2])
+    for seed in range(8):  # random play touches nothing but the bar
+        env.reset(seed=seed)
+        for a in random_actions(seed):
+            env.step(a)
+            assert contacts(env) <= {pair}
+
+
+@pytest.mark.parametrize("speed, coast", [(0.1, 0.0011), (0.5, 0.0124), (1.0, 0.0298)])
+def test_a_released_dial_coasts_as_the_model_comment_says(speed, coast):
+    env = PusherDialEnv()
+    env.reset(seed=0)
+    qpos, qvel = env.data.qpos.copy(), np.zeros(env.model.nv)
+    qpos[env._arm_qpos] = (np.pi, 0.0)  # the arm straight out away from the dial
+    qpos[env._arm_qpos[0]] += np.arctan2(*env.pivot()[::-1])
+    qvel[env._dial_dof] = speed / pd.HANDLE
+    start = qpos[env._dial_qpos]
+    env.set_state(qpos, qvel)
+    for _ in range(25):  # 0.5 s
+        env.step(np.zeros(2))
+        assert not contacts(env)
+    assert (env.angle() - start) * pd.HANDLE == pytest.approx(coast, abs=0.0005)
+    assert abs(env.angular_velocity()) < 1e-6
+
+
+def _expert_substeps(seeds):
+    """Per episode under the expert, one physics step at a time: the deepest penetration, how far
+    the dial turned before its first contact, and every contact pair seen."""
+    env, expert = PusherDialEnv(), DialExpert()
+    m, d = env.model, env.data
+    pen, early, pairs = [], [], set()
+    for seed in seeds:
+        obs, _ = env.reset(seed=seed)
+        start, touched, deepest, moved = env.angle(), False, 0.0, 0.0
+        for _ in range(pd.MAX_EPISODE_STEPS):
+            d.ctrl[:] = expert.act(obs)
+            for _ in range(env.frame_skip):
+                mujoco.mj_step(m, d)
+                for c in d.contact[: d.ncon]:
+                    pairs.add((c.geom1, c.geom2))
+                    deepest, touched = max(deepest, -c.dist), True
+                if not touched:
+                    moved = max(moved, abs(float(d.qpos[env._dial_qpos]) - start))
+            mujoco.mj_kinematics(m, d)
+            obs = env._get_obs()
+        pen.append(deepest)
+        early.append(moved)
+    return np.array(pen), np.array(early), pairs
+
+
+def test_under_the_expert_contact_is_shallow_and_the_dial_waits_for_it():
+    pen, early, pairs = _expert_substeps(range(100, 130))
+    env = PusherDialEnv()
+    assert pairs == {(geom(env, "fingertip"), geom(env, "bar"))}
+    assert pen.max() <= 0.0015  # measured: 1.1 mm worst on 400 seeds (6,000,000+)
+    assert (pen > 0).all()  # every episode turned the dial by pushing it
+    assert early.max() == 0.0  # Euler: no force without a listed contact
+
+
+def test_progress_cost_falls_through_the_approach_while_distance_is_flat():
+    env, expert = PusherDialEnv(), DialExpert()
+    for seed in range(40, 46):
+        obs, first = env.reset(seed=seed)
+        last, flat = first, 0
+        while True:
+            obs, _, _, _, info = env.step(expert.act(obs))
+            if info["distance"] != first["distance"]:
+                break
+            last, flat = info, flat + 1
+        assert flat >= 5 and last["progress_cost"] < first["progress_cost"] - 0.02
+
+
+# ---- the expert, and failures that must not count ------------------------------------------
+def test_expert_is_stateless_batched_and_in_the_box():
+    env, expert = PusherDialEnv(), DialExpert()
+    obs = np.stack([env.reset(seed=s)[0] for s in range(16)])
+    a = expert.act(obs)
+    assert a.shape == (16, 2) and a.dtype == np.float32 and (np.abs(a) <= 1).all()
+    np.testing.assert_array_equal(a[5], expert.act(obs[5]))
+
+
+def test_holding_still_or_turning_the_wrong_way_never_succeeds():
+    expert = DialExpert()
+
+    def wrong_way(obs):  # the expert told the error has the other sign: it turns away
+        flipped = np.array(obs, copy=True)
+        flipped[..., 15] *= -1
+        return expert.act(flipped)
+
+    for policy in (lambda obs: np.zeros((len(obs), 2)), wrong_way):
+        res = calibration.rollout(SPEC, lambda obs, seeds, p=policy: p(obs), range(20))
+        assert not res["success"].any() and (res["first_success"] < 0).all()
+        assert res["final"].min() > 2 * SPEC.success_radius
+
+
+def test_expert_succeeds_and_random_does_not_on_fresh_seeds():
+    # fast versions of the calibration's pins (400 seeds there)
+    assert success_rate(calibration.expert_policy(SPEC), PIN_SEEDS) >= 0.98
+    assert success_rate(calibration.random_policy(2), RANDOM_SEEDS) <= 0.05
+
+
+def test_spec_is_tagged_and_calibrated():
+    assert SPEC.tags == ("medium", "dense", "contact") and SPEC.env_id == "hilserl/PusherDial-v0"
+    keys = ("expert_success", "random_success", "bc60_success", "random_final", "expert_final")
+    assert all(k in SPEC.calibration for k in keys)
+    assert all(calibration.within_bounds(SPEC.calibration).values())
+    assert SPEC.calibration["expert_final"] < SPEC.threshold < SPEC.calibration["random_final"]
+    assert CONTACT == pd.BAR_RADIUS + pd.FINGERTIP_RADIUS
+
+
+@pytest.mark.slow
+def test_calibration_meets_the_bounds_and_matches_the_spec():
+    fig = calibration.measure(SPEC, 400, bc=True)
+    assert all(calibration.within_bounds(fig).values()), fig
+    for key, value in SPEC.calibration.items():
+        assert fig[key] == pytest.approx(value, abs=1e-4), key
