@@ -119,13 +119,15 @@ def _check_env(spec: TaskSpec, env: gym.Env) -> None:
     if env.spec is None or env.spec.max_episode_steps is None:
         raise ValueError(f"{spec.env_id}: episodes need a time limit; register max_episode_steps")
     obs, _ = env.reset(seed=0)
+    _check_obs(spec, obs_space, obs, "reset")
     try:
         a = np.asarray(spec.make_expert().act(obs), dtype=np.float32)
     except Exception as e:
         raise ValueError(f"the expert failed on a reset obs: {type(e).__name__}: {e}") from None
     if a.shape != act.shape or not np.isfinite(a).all():
         raise ValueError(f"the expert's action {a.tolist()}: the env takes finite {act.shape}")
-    info = env.step(a)[4]
+    obs, _, _, _, info = env.step(a)
+    _check_obs(spec, obs_space, obs, "step")
     for what in ("metric", "progress", "success"):
         try:
             value = float(getattr(spec, f"read_{what}")(info))
@@ -136,16 +138,26 @@ def _check_env(spec: TaskSpec, env: gym.Env) -> None:
             raise ValueError(f"{spec.env_id}: the {what} read from a step's info is {value}")
 
 
+def _check_obs(spec: TaskSpec, space, obs, where: str) -> None:
+    if np.shape(obs) != space.shape:
+        raise ValueError(f"{spec.env_id}: {where} returned an observation of shape "
+                         f"{np.shape(obs)}; its observation_space is {space.shape}")  # fmt: skip
+    if not np.isfinite(np.asarray(obs, dtype=np.float64)).all():
+        raise ValueError(f"{spec.env_id}: {where} returned a non-finite observation")
+
+
 def run(task: TaskSpec | str, out: str | Path, seed: int = 0, config: str | None = None,
-        **flags) -> dict:  # fmt: skip
+        episode_bound: int | None = None, **flags) -> dict:  # fmt: skip
     """The whole pipeline on ``task`` (a TaskSpec, or a suite task's name or id) into ``out``;
     the metrics. ``flags``: RunConfig's fields, over ``config`` (a TOML file, as ``hilserl run
     --config``). The settings resolve as the CLI's do (the task's preset included), so
-    ``run("pusher_push", "runs/p")`` is the experiment ``hilserl run --env pusher_push`` runs."""
+    ``run("pusher_push", "runs/p")`` is the experiment ``hilserl run --env pusher_push`` runs.
+    ``episode_bound``: a third-party env's longest episode (``hilserl.core.envguard``)."""
     from hilserl import tasks
     from hilserl.experiment import run as run_experiment
 
-    return run_experiment(run_config(task, out, seed, config, **flags), task=tasks.get(task))
+    cfg = run_config(task, out, seed, config, **flags)
+    return run_experiment(cfg, task=tasks.get(task), episode_bound=episode_bound)
 
 
 def run_config(task: TaskSpec | str, out: str | Path, seed: int = 0, config: str | None = None,

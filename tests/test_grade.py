@@ -36,7 +36,7 @@ def checkpoint(tmp_path_factory):
     actor = Actor(10, 2, (32, 32), gen=torch.Generator().manual_seed(3), obs_scale=REACH.obs_scale)
     with torch.no_grad():
         actor.log_std.bias.fill_(-3.0)
-    torch.save(actor_checkpoint(actor, RunConfig(hidden=[32, 32])), path)
+    torch.save(actor_checkpoint(actor, RunConfig(hidden=[32, 32], activation="relu")), path)
     return path
 
 

@@ -73,7 +73,7 @@ def test_cli_run_with_arbitrary_flag_values_validates_or_errors_cleanly(flag, va
 
     ran = []
 
-    def fake_run(cfg):  # everything up to training: parse, resolve, validate
+    def fake_run(cfg, **kw):  # everything up to training: parse, resolve, validate
         c = cfg.resolved()
         c.validate()
         ran.append(c)

@@ -32,6 +32,26 @@ def _interventions_shorthand(argv: list[str]) -> list[str]:
     return out
 
 
+def import_user_modules(ns) -> None:
+    """Import the user's modules an ``--env``/``--policy`` names (``module:attr``) up front, so
+    one that raises or has a SyntaxError is one line naming it, whichever command reads it."""
+    import importlib
+
+    from hilserl.cli.commands import CliError
+    from hilserl.core.envguard import first_line
+
+    for flag in ("env_id", "env", "policy", "against"):
+        ref = getattr(ns, flag, None)
+        module, sep, _ = ref.partition(":") if isinstance(ref, str) else ("", "", "")
+        if not sep or not module.replace(".", "").replace("_", "").isalnum():
+            continue  # not an import path (a run folder, a file, a suite task)
+        try:
+            importlib.import_module(module)
+        except (Exception, SystemExit) as e:  # anyone's module: anything may come out of it
+            name = "--" + flag.replace("_id", "").replace("_", "-")
+            raise CliError(f"{name} {ref}: cannot import {module!r} ({first_line(e)})") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     from hilserl.experiment import Interrupted, NumericalFault
     from hilserl.experiment.sweep import SweepFailed
@@ -45,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     prog = f"hilserl {ns.cmd}"
     try:
         ns = with_config_file(parser, argv, ns)
+        import_user_modules(ns)
         return ns.fn(ns)
     except Interrupted as e:
         print(f"{prog}: {e}", file=sys.stderr)
@@ -58,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     except NumericalFault as e:
         print(f"{prog}: error: {e}; the last good checkpoint is kept", file=sys.stderr)
         return 1
-    except (CliError, ValueError, OSError, SweepFailed) as e:
+    except (CliError, ValueError, OSError, ImportError, SweepFailed) as e:  # a missing extra too
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
         print(f"{prog}: error: {msg}", file=sys.stderr)
         return EXIT_USAGE

@@ -28,7 +28,7 @@ def cmd_run(ns: argparse.Namespace) -> int:
     from hilserl.experiment import format_summary, run
 
     cfg = _config(RunConfig, ns)
-    m = run(cfg)
+    m = run(cfg, episode_bound=ns.episode_bound)
     print()
     print(format_summary(m))
     print(f"\nwrote {cfg.resolved().out}/ (metrics.json, config.json, *_actor.pt, curve.png)")
@@ -133,19 +133,19 @@ def cmd_report(ns: argparse.Namespace) -> int:
 
 def cmd_grade(ns: argparse.Namespace) -> int:
     from hilserl import tasks
+    from hilserl.core.envguard import guarded
     from hilserl.core.io import atomic_write_json
     from hilserl.interop.grade import (
         append_leaderboard,
+        check_outputs,
         compare,
         grade,
         load_graded_policy,
         summary,
     )
 
-    spec = tasks.get(ns.env_id)
-    for f in (ns.json, ns.leaderboard):
-        if f and not Path(f).parent.is_dir():
-            raise CliError(f"no such folder for {f}")
+    spec = guarded(tasks.get(ns.env_id), ns.episode_bound)  # a third-party env: checked
+    check_outputs(ns.json, ns.leaderboard)
     g = grade(spec, load_graded_policy(ns.policy, spec), ns.episodes, ns.name or ns.policy)
     if ns.against:
         other = grade(spec, load_graded_policy(ns.against, spec), ns.episodes, ns.against)
@@ -161,12 +161,15 @@ def cmd_grade(ns: argparse.Namespace) -> int:
 
 def cmd_export_onnx(ns: argparse.Namespace) -> int:
     from hilserl.core.policies import load_actor, run_task
+    from hilserl.experiment.build import Dims
+    from hilserl.interop.grade import check_outputs
     from hilserl.interop.onnx import export_actor, task_observations
 
     spec = run_task(ns.run)
     out = Path(ns.out)
     if out.suffix != ".onnx":
         raise CliError(f"--out must end in .onnx, got {out}")
+    check_outputs(out)
     if out.exists() and not ns.force:
         raise CliError(f"{out} exists; pass --force to overwrite it")
     name = f"{ns.policy}_final_actor.pt" if ns.final and ns.policy != "prior" else (
@@ -174,7 +177,8 @@ def cmd_export_onnx(ns: argparse.Namespace) -> int:
     path = Path(ns.run) / name
     if not path.is_file():
         raise CliError(f"{path} not found (is the run finished, with that arm?)")
-    actor = load_actor(path)
+    dims = Dims.of(spec)  # the run's actor, on the run's task
+    actor = load_actor(path, expect_env_id=spec.env_id, expect_dims=(dims.obs_dim, dims.act_dim))
     diff = export_actor(actor, out, task_observations(spec))
     print(f"wrote {out}: {spec.name} {ns.policy} actor ({path.name}), max abs difference "
           f"{diff:.1e} against torch on 1,000 task observations")  # fmt: skip
@@ -232,6 +236,8 @@ def cmd_render(ns: argparse.Namespace) -> int:
     names = [n.strip() for n in ns.policy.split(",") if n.strip()]
     if not names:
         raise CliError("--policy needs at least one name")
+    if len(set(names)) < len(names):
+        raise CliError(f"--policy names a policy twice: {ns.policy}")
     out = Path(ns.out)
     if out.suffix.lower() != ".mp4":
         raise CliError(f"--out must end in .mp4, got {out}")

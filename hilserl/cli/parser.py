@@ -136,6 +136,15 @@ def _run_parser(sub) -> None:
     )
     _config_flag(r)
     add_dataclass_args(r, RunConfig)
+    _episode_bound_flag(r)
+
+
+def _episode_bound_flag(p) -> None:
+    p.add_argument(
+        "--episode-bound", type=int, default=None, metavar="N",
+        help="a third-party env whose episodes may last longer than N steps is refused "
+        "[10000]; raise it for a longer time limit (changes no number)",
+    )  # fmt: skip
 
 
 def _baseline_parser(sub) -> None:
@@ -187,6 +196,7 @@ def _grade_parser(sub) -> None:
     ):
         g.add_argument(flag, default="", help=help_)
     g.add_argument("--episodes", type=int, default=None, help="test episodes [task default]")
+    _episode_bound_flag(g)
 
 
 def _export_parser(sub) -> None:

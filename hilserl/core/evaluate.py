@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hilserl.core.envguard import EnvError, check_final_metric
 from hilserl.tasks import TaskSpec, get
 
 
@@ -56,9 +57,11 @@ class Evaluator:
     """Deterministic rollouts of a policy on the seeds given, pooled."""
 
     def __init__(
-        self, task: TaskSpec | str, seeds, success_radius: float | None = None, **env_kwargs
-    ):
+        self, task: TaskSpec | str, seeds, success_radius: float | None = None, stop=None,
+        **env_kwargs,
+    ):  # fmt: skip
         self.spec = get(task)
+        self.stop = stop  # called every step: raises to stop (a run's SIGINT/SIGTERM flag)
         self.seeds = [int(s) for s in seeds]
         if not self.seeds:
             raise ValueError("the evaluator needs at least one seed")
@@ -83,10 +86,13 @@ class Evaluator:
                 returns[i] += r
                 if term or trunc:
                     done[i] = True
-                    final[i] = self.spec.read_metric(info)
+                    metric = self.spec.read_metric(info)
+                    final[i] = check_final_metric(self.spec, metric, self.seeds[i], step)
                     success[i] = self.spec.read_success(info, self.success_radius)
             if on_step is not None:
                 on_step(self.envs)
+            if self.stop is not None:
+                self.stop()
             step += 1
         return EvalResult(final, returns, self.success_radius, success)
 
@@ -103,8 +109,13 @@ class Evaluator:
                 f"the policy raised {type(e).__name__} {where} (batched over the episodes): {msg}"
             ) from None
         try:
-            actions = np.asarray(actions, dtype=np.float32)
-        except (TypeError, ValueError):
+            actions = np.asarray(actions)
+            if actions.dtype.kind == "c":  # float32 would keep the real part without a word
+                raise PolicyError(f"the policy returned a complex-valued action {where}")
+            actions = actions.astype(np.float32, copy=False)
+        except (TypeError, ValueError) as e:
+            if isinstance(e, PolicyError):
+                raise
             raise PolicyError(f"the policy returned a non-numeric action {where}") from None
         if actions.shape != (len(obs), *act_shape):  # every episode at once: name the first
             raise PolicyError(
@@ -112,6 +123,11 @@ class Evaluator:
                 f"returned actions of shape {actions.shape}; expected {(len(obs), *act_shape)}"
             )
         bad = np.flatnonzero(~np.isfinite(actions).all(axis=1))
+        if bad.size and not np.isfinite(obs[bad[0]]).all():  # it was given a NaN: not its fault
+            raise EnvError(
+                f"env {self.spec.env_id}, episode seed {self.seeds[bad[0]]}, {where}: the env "
+                "returned a non-finite observation"
+            )
         if bad.size:
             raise PolicyError(
                 f"episode seed {self.seeds[bad[0]]}, {where}: the policy returned a non-finite "

@@ -120,3 +120,16 @@ def load_module(path, fmt: str, what: str, build, check=None):
         if not torch.isfinite(t).all():
             raise RunFileError(f"{path}: non-finite values in {name}")
     return module.eval(), ck
+
+
+def check_finite(ck: dict, path, keys) -> dict:
+    """A loaded checkpoint whose state dicts under ``keys`` hold only finite tensors; else one
+    ``RunFileError`` naming the file and the tensor."""
+    import torch
+
+    for key in keys:
+        part = ck.get(key) if isinstance(ck, dict) else None
+        for name, t in part.items() if isinstance(part, dict) else ():
+            if torch.is_tensor(t) and t.is_floating_point() and not torch.isfinite(t).all():
+                raise RunFileError(f"{path}: non-finite values in {key} {name}; rerun with --force")
+    return ck

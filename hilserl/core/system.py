@@ -127,3 +127,33 @@ def autocast(precision: str, device: str | object = "cpu"):
         return contextlib.nullcontext()
     kind = device.type if isinstance(device, torch.device) else str(device).split(":")[0]
     return torch.autocast(kind, dtype=torch.bfloat16)
+
+
+def unguarded_main_call() -> bool:
+    """Whether this call comes from a script's top level outside ``if __name__ == "__main__":``:
+    a spawned process imports that script again, and would make the call again."""
+    import ast
+    from pathlib import Path
+
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    name = getattr(getattr(main, "__spec__", None), "name", None) or ""
+    if name.endswith("__main__"):  # `python -m pkg`: spawn does not run pkg/__main__.py again
+        return False
+    frame, top = sys._getframe(1), None
+    while frame is not None and main is not None:  # the outermost frame of the script's top
+        if frame.f_globals is vars(main) and frame.f_code.co_name == "<module>":
+            top = frame
+        frame = frame.f_back
+    if top is None or not path:
+        return False
+    try:
+        tree = ast.parse(Path(path).read_text())
+    except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
+        return False
+    tests = ('__name__ == "__main__"', '"__main__" == __name__')
+    for node in ast.walk(tree):
+        guard = isinstance(node, ast.If) and ast.unparse(node.test).replace("'", '"') in tests
+        if guard and node.lineno <= top.f_lineno <= (node.end_lineno or node.lineno):
+            return False
+    return True

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hilserl.core.io import safe_torch_load
+from hilserl.core.io import RunFileError, safe_torch_load
 from hilserl.experiment.learned_reward import (
     ONLINE_FILE,
     LearnedReward,
@@ -26,8 +26,24 @@ from hilserl.experiment.learned_reward import (
     rollouts,
     training_spec,
 )
+from hilserl.experiment.snapshot import check_fingerprint, fingerprint
 from hilserl.learners.classifier import Labelled, SuccessClassifier
 from hilserl.tasks import TaskSpec
+
+
+def saved_info(path: Path, cfg) -> dict:
+    """A saved classifier.pt's info, once its fingerprint says it is this run's and the info
+    holds what the run reports of it (held-out quality, data counts)."""
+    ck = safe_torch_load(path)
+    check_fingerprint(ck, cfg, path)
+    info = ck.get("info")
+    need = {"heldout": ("precision", "recall", "fpr"), "data": ("positives", "negatives")}
+    for key, inner in need.items():
+        part = info.get(key) if isinstance(info, dict) else None
+        if not isinstance(part, dict) or any(k not in part for k in inner):
+            raise RunFileError(f"{path} is damaged (its info lacks {key}: "
+                               f"{', '.join(inner)}); rerun with --force")  # fmt: skip
+    return info
 
 
 class ClassifierStage:
@@ -37,10 +53,11 @@ class ClassifierStage:
 
     FILE = "classifier.pt"
 
-    def __init__(self, cfg, spec: TaskSpec, dims, seeds: dict, out: Path):
+    def __init__(self, cfg, spec: TaskSpec, dims, seeds: dict, out: Path, stop=None):
         from hilserl.learners.classifier import ClassifierConfig
 
         self.cfg, self.spec, self.dims, self.out = cfg, spec, dims, Path(out)
+        self.stop = stop  # called every rollout step: raises to stop the run
         self.train_spec = training_spec(spec)
         self.ccfg = ClassifierConfig(steps=cfg.classifier_steps)
         labelling = list(seeds["labelling"])
@@ -51,6 +68,8 @@ class ClassifierStage:
         self.wall = 0.0
         self.path = self.out / self.FILE
         self.loaded = cfg.resume and self.path.is_file()
+        if self.loaded:  # before anything else runs: a foreign or damaged file is refused
+            self.saved_info = saved_info(self.path, cfg)
         # the control: the same data, classifier and pipeline, but the true success rewards
         self.oracle = cfg.reward == "oracle"
         self.info["oracle"] = self.oracle
@@ -67,6 +86,10 @@ class ClassifierStage:
         if extra is not None:  # the second round: earlier runs' online mistakes, all to training
             train = Labelled.concat([train, extra])
         clf = train_classifier(train, self.ccfg, gen, self.dims.obs_scale)
+        if not all(bool(t.isfinite().all()) for t in clf.state_dict().values()):
+            from hilserl.experiment.errors import NumericalFault
+
+            raise NumericalFault(f"the success classifier ({stream}) has non-finite weights")
         tau = self.cfg.classifier_tau
         q = {"data": train.counts(), "heldout_data": held.counts()}
         return clf, q | {"heldout": quality(clf, held, tau), "train": quality(clf, train, tau)}
@@ -82,7 +105,8 @@ class ClassifierStage:
         rng = np.random.default_rng(stream_seed(self.cfg.seed, "classifier/random"))
         n, radius = self.dims.act_dim, self.cfg.success_radius
         rand = lambda o: rng.uniform(-1, 1, n)  # noqa: E731
-        self.random = rollouts(self.train_spec, rand, self.random_seeds, radius, "random", 10**6)
+        self.random = rollouts(self.train_spec, rand, self.random_seeds, radius, "random", 10**6,
+                               self.stop)  # fmt: skip
         self.corr_data = corrections_labelled(corr)
         clf0, q = self._fit(Labelled.concat([self.corr_data, self.random]), "classifier/round0")
         self.info["first"] = q
@@ -98,18 +122,19 @@ class ClassifierStage:
         t = time.perf_counter()
         if self.loaded:
             self.clf, _ = load_classifier(self.path, self.dims.obs_dim)
-            self.info |= safe_torch_load(self.path).get("info", {})
+            self.info |= self.saved_info
         else:
             act, radius = (lambda o: prior.act(o[None])[0]), self.cfg.success_radius
             prior_data = rollouts(
-                self.train_spec, act, self.prior_seeds, radius, "prior", 2 * 10**6
+                self.train_spec, act, self.prior_seeds, radius, "prior", 2 * 10**6, self.stop
             )
             data = Labelled.concat([self.corr_data, self.random, prior_data])
             self.clf, q = self._fit(data, "classifier/round1")
             self.info |= q
             # the info is plain numbers: it travels in the weights_only checkpoint
+            extra = {"info": self.info, "fingerprint": fingerprint(self.cfg)}
             atomic_torch_save(self.path, classifier_checkpoint(
-                self.clf, self.cfg.classifier_tau, {"info": self.info}))  # fmt: skip
+                self.clf, self.cfg.classifier_tau, extra))  # fmt: skip
         self.wall += time.perf_counter() - t
         return relabel(corr, self.clf, self.cfg.classifier_tau, self.oracle)
 
@@ -165,7 +190,8 @@ def classifier_metrics(stage: ClassifierStage, results: dict, finals: dict, test
     m["warnings"] = warnings
     if "hil" in results and results["hil"].audit is not None:
         a = results["hil"].audit
-        atomic_torch_save(out / ONLINE_FILE, {"obs": a["obs"], "label": a["label"]})
+        atomic_torch_save(out / ONLINE_FILE, {"obs": a["obs"], "label": a["label"],
+                                              "fingerprint": fingerprint(stage.cfg)})  # fmt: skip
     m["wall_s"] = round(stage.wall, 3)
     return m
 

@@ -43,19 +43,23 @@ def check_corrections(corr, path: Path) -> dict:
 
 
 def collect_corrections(
-    spec: TaskSpec, seeds, success_radius: float | None = None, labels: bool = False
+    spec: TaskSpec, seeds, success_radius: float | None = None, labels: bool = False, stop=None
 ) -> dict:
     """Expert episodes, one seed each: ``(obs, action, reward, next_obs, terminated, truncated)``
     as float32 tensors, plus per-episode return, final metric and success; with ``labels``,
-    ``label``: each step's success (of ``next_obs``), a success classifier's positives."""
+    ``label``: each step's success (of ``next_obs``), a success classifier's positives.
+    ``stop()`` is called every step (it raises to stop: a run's SIGINT/SIGTERM)."""
+    from hilserl.core.envguard import check_final_metric
+
     env = spec.make_env(success_radius)
     expert = spec.make_expert()
     cols: dict[str, list] = {k: [] for k in COLUMNS}
     returns, finals, wins, step_wins = [], [], [], []
     for s in seeds:
         obs, _ = env.reset(seed=int(s))
-        ret, done = 0.0, False
+        ret, done, t = 0.0, False, -1
         while not done:
+            t += 1
             a = np.asarray(expert.act(obs), dtype=np.float32)
             nxt, r, term, trunc, info = env.step(a)
             for k, v in zip(cols, (obs, a, r, nxt, term, trunc), strict=True):
@@ -64,8 +68,10 @@ def collect_corrections(
             if labels:
                 step_wins.append(spec.read_success(info, success_radius))
             obs, done = nxt, term or trunc
+            if stop is not None:
+                stop()
         returns.append(ret)
-        finals.append(spec.read_metric(info))
+        finals.append(check_final_metric(spec, spec.read_metric(info), s, t))
         wins.append(spec.read_success(info, success_radius))
     env.close()
     out = corrections_dict(cols, returns, finals, wins, seeds)
@@ -74,7 +80,7 @@ def collect_corrections(
     return out
 
 
-def corrections_for(cfg, spec: TaskSpec, seeds) -> dict:
+def corrections_for(cfg, spec: TaskSpec, seeds, stop=None) -> dict:
     """The task expert's episodes on the correction seeds, or a Minari dataset's episodes.
     Classifier mode: on the learner's env (success does not end them), labelled per step."""
     if cfg.reward in ("classifier", "oracle"):
@@ -84,10 +90,10 @@ def corrections_for(cfg, spec: TaskSpec, seeds) -> dict:
             raise ValueError("--reward classifier needs the task's expert (per-step labels), "
                              "not --corrections-from")  # fmt: skip
         return collect_corrections(
-            training_spec(spec), seeds["corrections"], cfg.success_radius, labels=True
+            training_spec(spec), seeds["corrections"], cfg.success_radius, labels=True, stop=stop
         )
     if not cfg.corrections_from:
-        return collect_corrections(spec, seeds["corrections"], cfg.success_radius)
+        return collect_corrections(spec, seeds["corrections"], cfg.success_radius, stop=stop)
     from hilserl.interop.minari import load_corrections
 
     root = None  # MINARI_DATASETS_PATH, else Minari's default folder

@@ -46,8 +46,10 @@ def training_spec(spec: TaskSpec) -> TaskSpec:
     return spec.with_(kwargs=dict(spec.kwargs) | {spec.success_termination: False})
 
 
-def rollouts(spec: TaskSpec, act, seeds, radius: float, source: str, episode0: int) -> Labelled:
-    """Labelled states (each step's next observation and its true success) of ``act(obs)``."""
+def rollouts(spec: TaskSpec, act, seeds, radius: float, source: str, episode0: int, stop=None
+             ) -> Labelled:  # fmt: skip
+    """Labelled states (each step's next observation and its true success) of ``act(obs)``;
+    ``stop()`` is called every step (it raises to stop the run)."""
     env = spec.make_env(radius)
     obs_l, lab_l, ep_l = [], [], []
     for i, s in enumerate(seeds):
@@ -59,6 +61,8 @@ def rollouts(spec: TaskSpec, act, seeds, radius: float, source: str, episode0: i
             lab_l.append(spec.read_success(info, radius))
             ep_l.append(episode0 + i)
             done = term or trunc
+            if stop is not None:
+                stop()
     env.close()
     n = len(lab_l)
     return Labelled(
@@ -92,6 +96,24 @@ def relabel(corr: dict, clf: SuccessClassifier, tau: float, oracle: bool = False
     return out
 
 
+def load_mistakes(path: Path, obs_dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """A run's ``classifier_online.pt``, checked: (N, obs_dim) finite states, N labels in
+    {0, 1}. Returns (states float32, labels bool)."""
+    ck = safe_torch_load(path)
+    obs, label = (ck.get("obs"), ck.get("label")) if isinstance(ck, dict) else (None, None)
+    if not (torch.is_tensor(obs) and torch.is_tensor(label)):
+        raise RunFileError(f"{path} is not a hilserl classifier audit file")
+    n = label.shape[0] if label.ndim == 1 else -1
+    if obs.ndim == 0 or obs.shape[0] != n or (n and (obs.ndim != 2 or obs.shape[1] != obs_dim)):
+        raise RunFileError(f"{path}: states of shape {tuple(obs.shape)} and labels of shape "
+                           f"{tuple(label.shape)}; the task's states are {obs_dim}-d")  # fmt: skip
+    if obs.is_complex() or not torch.isfinite(obs.double()).all():
+        raise RunFileError(f"{path}: non-finite states")
+    if n and not bool(((label == 0) | (label == 1)).all()):
+        raise RunFileError(f"{path}: labels other than 0 and 1")
+    return obs.reshape(n, obs_dim).numpy().astype(np.float32), label.bool().numpy()
+
+
 def online_extra(run_dirs, obs_dim: int, kind: str = "all") -> Labelled:
     """The states finished runs' classifiers got wrong online, with their true labels (``kind``
     "false_positives": only the failure states they called successes)."""
@@ -101,17 +123,11 @@ def online_extra(run_dirs, obs_dim: int, kind: str = "all") -> Labelled:
         if not path.is_file():
             raise RunFileError(f"--classifier-extra: {d} has no {ONLINE_FILE} (not a finished "
                                "--reward classifier run)")  # fmt: skip
-        ck = safe_torch_load(path)
-        try:
-            obs, label = ck["obs"].numpy().astype(np.float32), ck["label"].bool().numpy()
-        except (KeyError, AttributeError, TypeError):
-            raise RunFileError(f"{path} is not a hilserl classifier audit file") from None
+        obs, label = load_mistakes(path, obs_dim)
         if kind == "false_positives":
             obs, label = obs[~label], label[~label]
         if len(label) == 0:
             continue  # that classifier made no mistakes (of that kind) online
-        if obs.ndim != 2 or obs.shape[1] != obs_dim or len(label) != len(obs):
-            raise RunFileError(f"{path}: states of shape {obs.shape}, the task's are {obs_dim}-d")
         n = len(label)
         # every state its own "episode": they come from many, and all go to training
         ep = np.arange(n, dtype=np.int64) + 10**9 * (k + 1)

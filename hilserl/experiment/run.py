@@ -19,21 +19,18 @@ import numpy as np
 import torch
 
 from hilserl.config import ARMS, RunConfig
+from hilserl.core.envguard import guarded
 from hilserl.core.evaluate import EvalResult, Evaluator
-from hilserl.core.io import atomic_torch_save, atomic_write_json, safe_torch_load
+from hilserl.core.io import atomic_torch_save, atomic_write_json, check_finite, safe_torch_load
 from hilserl.core.policies import RandomPolicy, TorchPolicy, actor_checkpoint
 from hilserl.core.seeding import seed_sets, stream_seed
 from hilserl.core.system import bf16_native, resolve_precision, tune_malloc, worker_init
 from hilserl.experiment.arms import KINDS, arm_config, make_arm
-from hilserl.experiment.build import (
-    Dims,
-    build_prior,
-    check_memory,
-    make_nets,
-)
+from hilserl.experiment.build import Dims, build_prior, check_memory, make_nets
 from hilserl.experiment.corrections import check_corrections, corrections_for
 from hilserl.experiment.errors import Interrupted
 from hilserl.experiment.hooks import Hooks
+from hilserl.experiment.inputs import check_inputs
 from hilserl.experiment.metrics import build_metrics, eval_dict
 from hilserl.experiment.online import train_arm
 from hilserl.experiment.snapshot import (
@@ -49,6 +46,8 @@ from hilserl.experiment.snapshot import (
 from hilserl.experiment.tracking import ArmResult
 from hilserl.tasks import TaskSpec
 
+NETS = ("actor", "critic", "critic_target")  # the prior's state: its networks
+
 
 def say(msg: str) -> None:
     """Print a progress line; a closed pipe (``| head``) stops the printing, not the run."""
@@ -59,22 +58,19 @@ def say(msg: str) -> None:
         os.dup2(devnull, sys.stdout.fileno())
 
 
-def run(config: RunConfig, task: TaskSpec | None = None) -> dict:
+def run(config: RunConfig, task: TaskSpec | None = None, episode_bound: int | None = None) -> dict:
     """Run (or resume) one seed's experiment and write its artefacts. Returns metrics.
 
     ``task`` overrides ``config.env_id``'s lookup: a ``TaskSpec`` built in Python (third-party
-    envs, see ``hilserl.api``)."""
+    envs, see ``hilserl.api``; their envs are checked, ``hilserl.core.envguard``)."""
     spec = task if task is not None else config.task()
-    spec = spec.with_reward(config.reward)  # classifier: evaluated on the sparse env
-    if config.interventions and config.intervener == "human" and not config.human_replay:
-        from hilserl.viewing.human import display_problem
-
-        if display_problem():
-            raise ValueError(display_problem())
+    # classifier: evaluated on the sparse env
+    spec = guarded(spec.with_reward(config.reward), episode_bound)
     cfg = config.resolved(spec)
     cfg.validate()
     dims = Dims.of(spec)
     check_memory(cfg, dims)
+    check_inputs(config, cfg, spec, dims, seed_sets(cfg))  # before anything is written
     out = Path(cfg.out)
     with locked(out):
         preflight(cfg, out)
@@ -130,7 +126,8 @@ def _scratch_worker(cfg_dict: dict, spec: TaskSpec) -> ArmResult:
     hooks = Hooks(dataclasses.replace(cfg, quiet=True, rerun=False), Path(cfg.out))
     restore_signals = hooks.install_signals()
     try:
-        val = Evaluator(spec, seed_sets(cfg)["validation"], cfg.success_radius)
+        val = Evaluator(spec, seed_sets(cfg)["validation"], cfg.success_radius,
+                        stop=hooks.check_interrupt)  # fmt: skip
         return scratch_arm(cfg, spec, Dims.of(spec), hooks, val)
     finally:  # an idle worker must die of the SIGTERM that stops its pool
         restore_signals()
@@ -159,7 +156,7 @@ def _prior(cfg, dims, corr, out: Path, state: Path, hooks: Hooks, wall: dict):
     prior_path = state / "prior.pt"
     if cfg.resume and prior_path.is_file():
         actor, critic = make_nets(cfg, dims, "prior/init")
-        snap = safe_torch_load(prior_path)
+        snap = check_finite(safe_torch_load(prior_path), prior_path, NETS)
         check_fingerprint(snap, cfg, prior_path)
         with damaged(prior_path):
             actor.load_state_dict(snap["actor"])
@@ -188,9 +185,9 @@ def _prior(cfg, dims, corr, out: Path, state: Path, hooks: Hooks, wall: dict):
 def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, wall) -> dict:
     seeds = seed_sets(cfg)
     scratch_job = _start_scratch(cfg, spec, hooks)
-    corr = _corrections(cfg, spec, seeds, out, wall)
-    val = Evaluator(spec, seeds["validation"], cfg.success_radius)
-    test = Evaluator(spec, seeds["test"], cfg.success_radius)
+    corr = _corrections(cfg, spec, seeds, out, wall, hooks.check_interrupt)
+    val = Evaluator(spec, seeds["validation"], cfg.success_radius, stop=hooks.check_interrupt)
+    test = Evaluator(spec, seeds["test"], cfg.success_radius, stop=hooks.check_interrupt)
     t = time.perf_counter()
     random_val = val(RandomPolicy(dims.act_dim, stream_seed(cfg.seed, "random-eval")))
     expert_val = val(spec.make_expert())
@@ -201,7 +198,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     if cfg.reward in ("classifier", "oracle"):
         from hilserl.experiment.classifier_stage import ClassifierStage, summary_line
 
-        stage = ClassifierStage(cfg, spec, dims, seeds, out)
+        stage = ClassifierStage(cfg, spec, dims, seeds, out, stop=hooks.check_interrupt)
         learner_corr = stage.first(corr)
     *prior, prior_hist = _prior(cfg, dims, learner_corr, out, state, hooks, wall)
     atomic_torch_save(out / "prior_actor.pt", actor_checkpoint(prior[0], cfg))
@@ -257,6 +254,12 @@ def _start_scratch(cfg: RunConfig, spec: TaskSpec, hooks: Hooks):
     classify = cfg.reward in ("classifier", "oracle")
     if not cfg.parallel_arms or "scratch" not in cfg.arm_list() or classify or not _picklable(spec):
         return None
+    from hilserl.core.system import unguarded_main_call
+
+    if unguarded_main_call():  # a spawned process would import the script and run it again
+        say("note: a script without `if __name__ == '__main__':` runs the scratch arm in this "
+            "process, after HIL-SERL (same numbers); add the guard to run it beside")  # fmt: skip
+        return None
     pool = ProcessPoolExecutor(
         max_workers=1,
         mp_context=mp.get_context("spawn"),
@@ -267,7 +270,7 @@ def _start_scratch(cfg: RunConfig, spec: TaskSpec, hooks: Hooks):
     return pool.submit(_scratch_worker, dataclasses.asdict(cfg), spec)
 
 
-def _corrections(cfg: RunConfig, spec: TaskSpec, seeds, out: Path, wall: dict) -> dict:
+def _corrections(cfg: RunConfig, spec: TaskSpec, seeds, out: Path, wall: dict, stop) -> dict:
     """The expert's (or a dataset's) correction episodes, collected or (on --resume) loaded."""
     t = time.perf_counter()
     corr_path = out / "corrections.pt"
@@ -277,7 +280,7 @@ def _corrections(cfg: RunConfig, spec: TaskSpec, seeds, out: Path, wall: dict) -
         corr.pop("fingerprint")
         corr = check_corrections(corr, corr_path)
     else:
-        corr = corrections_for(cfg, spec, seeds)
+        corr = corrections_for(cfg, spec, seeds, stop)
         atomic_torch_save(corr_path, corr | {"fingerprint": fingerprint(cfg)})
     wall["corrections"] = time.perf_counter() - t
     say(

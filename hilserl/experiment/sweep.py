@@ -45,6 +45,9 @@ def plan(base: RunConfig, seeds, out: Path, swept: str = "", values=None) -> lis
             raise ValueError(f"unknown flag to sweep: --{swept}")
         if not values:
             raise ValueError(f"sweeping --{swept} needs values")
+        if len({str(job_dir(out, 0, swept, v)) for v in values}) < len(values):
+            raise ValueError(f"--{swept} has duplicate values ({' '.join(map(str, values))}); "
+                             "give each value once")  # fmt: skip
     jobs = []
     for value in values if swept else [None]:
         for s in seeds:

@@ -21,17 +21,21 @@ from __future__ import annotations
 
 import importlib
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
 from eval.stats import newcombe_diff_interval, wilson_interval
+from hilserl.core.envguard import first_line
 from hilserl.core.evaluate import EpisodeError, Evaluator
 from hilserl.core.io import RunFileError
 from hilserl.core.seeding import TEST_SEED_START
-
-GRADE_FORMAT = "hilserl-grade-v1"
+from hilserl.interop.leaderboard import (  # noqa: F401  (the leaderboard, re-exported)
+    GRADE_FORMAT,
+    append_leaderboard,
+    leaderboard_table,
+    read_leaderboard,
+)
 
 
 class CallablePolicy:
@@ -46,9 +50,15 @@ class CallablePolicy:
         out = []
         for i, o in enumerate(obs):
             try:
-                out.append(np.asarray(self.fn(o), dtype=np.float32))
-            except Exception as e:  # a user's code: anything may come out of it
-                raise EpisodeError(i, f"{self.name} raised {type(e).__name__}: {e}") from None
+                a = np.asarray(self.fn(o))
+            except (Exception, SystemExit) as e:  # a user's code: anything may come out of it
+                raise EpisodeError(i, f"{self.name} raised {first_line(e)}") from None
+            if a.dtype.kind == "c":  # float32 would keep the real part without a word
+                raise EpisodeError(i, f"{self.name} returned a complex-valued action")
+            try:
+                out.append(a.astype(np.float32))
+            except (TypeError, ValueError):
+                raise EpisodeError(i, f"{self.name} returned a non-numeric action") from None
             if out[-1].shape != out[0].shape:
                 raise EpisodeError(i, f"{self.name} returned shape {out[-1].shape}")
         return np.stack(out)
@@ -57,7 +67,7 @@ class CallablePolicy:
 class OnnxPolicy:
     """An exported actor (``hilserl export``): observations in, deterministic actions out."""
 
-    def __init__(self, path: Path):
+    def __init__(self, path: Path, dims: tuple[int, int] | None = None):
         try:
             import onnxruntime as ort
         except ImportError:
@@ -68,34 +78,64 @@ class OnnxPolicy:
             self.session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
         except Exception as e:  # onnxruntime's own error types
             raise RunFileError(f"{path}: not a loadable ONNX model ({str(e)[:120]})") from None
-        self.input = self.session.get_inputs()[0].name
+        ins, outs = self.session.get_inputs(), self.session.get_outputs()
+        self.input = ins[0].name
+        # the sizes first, in our words: onnxruntime's own message is cut before them
+        got = (_width(ins), _width(outs))
+        if dims is not None and any(g not in (None, d) for g, d in zip(got, dims, strict=True)):
+            raise RunFileError(
+                f"{path} maps {got[0]}-d observations to {got[1]}-d actions; the task's are "
+                f"{dims[0]}-d and {dims[1]}-d"
+            )
 
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         return self.session.run(None, {self.input: np.asarray(obs, dtype=np.float32)})[0]
+
+
+def _width(args) -> int | None:
+    """The last dimension of an ONNX graph's first input or output, where it is fixed."""
+    shape = args[0].shape if args else None
+    return shape[-1] if shape and isinstance(shape[-1], int) else None
 
 
 class SB3Policy:
     """A Stable-Baselines3 model file, its algorithm read from the file itself."""
 
     def __init__(self, path: Path):
-        import zipfile
-
+        algo = sb3_algorithm(path)
         try:
             import stable_baselines3 as sb3
         except ImportError:
             raise RunFileError(
                 "grading an SB3 model needs stable-baselines3: pip install 'hilserl[bench]'"
             ) from None
+        if not hasattr(sb3, algo):
+            raise RunFileError(f"{path}: stable-baselines3 has no algorithm {algo}")
         try:
-            with zipfile.ZipFile(path) as z:
-                module = json.loads(z.read("data"))["policy_class"]["__module__"]
-            algo = getattr(sb3, module.split(".")[1].upper())
-            self.model = algo.load(str(path), device="cpu")
-        except (zipfile.BadZipFile, KeyError, ValueError, AttributeError, IndexError) as e:
-            raise RunFileError(f"{path}: not a Stable-Baselines3 model ({e})") from None
+            self.model = getattr(sb3, algo).load(str(path), device="cpu")
+        except Exception as e:  # SB3's loader: anything from a zip that only looks right
+            raise RunFileError(f"{path}: not a loadable SB3 model ({first_line(e)})") from None
 
     def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         return self.model.predict(np.asarray(obs, dtype=np.float32), deterministic=True)[0]
+
+
+def sb3_algorithm(path: Path) -> str:
+    """The SB3 algorithm a model zip names (``policy_class.__module__``: ``...sac.policies``)."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+        module = data["policy_class"]["__module__"]
+        parts = module.split(".")
+        if parts[0] != "stable_baselines3" or len(parts) < 3:
+            raise ValueError(module)
+    except (zipfile.BadZipFile, KeyError, ValueError, TypeError, AttributeError, IndexError,
+            UnicodeDecodeError, OSError):  # fmt: skip
+        raise RunFileError(f"{path}: not a Stable-Baselines3 model (its data names no SB3 "
+                           "policy class)") from None  # fmt: skip
+    return parts[1].upper()
 
 
 def load_graded_policy(ref: str, spec):
@@ -106,6 +146,9 @@ def load_graded_policy(ref: str, spec):
 
     if ref in ("expert", "random"):
         return load_policy(ref, task=spec)
+    if not ref.strip():
+        raise ValueError("--policy is empty: give a run directory, a .pt/.onnx/.zip file, "
+                         "module:attr, expert or random")  # fmt: skip
     path = Path(ref)
     if path.is_dir():
         path = path / "hil_actor.pt"
@@ -129,7 +172,10 @@ def load_graded_policy(ref: str, spec):
     if path.suffix in (".onnx", ".zip"):
         if not path.is_file():
             raise RunFileError(f"policy file not found: {path}")
-        return OnnxPolicy(path) if path.suffix == ".onnx" else SB3Policy(path)
+        dims = Dims.of(spec)
+        if path.suffix == ".onnx":
+            return OnnxPolicy(path, (dims.obs_dim, dims.act_dim))
+        return SB3Policy(path)
     module, sep, attr = ref.partition(":")
     if not sep or not module or not attr:
         raise ValueError(
@@ -138,11 +184,21 @@ def load_graded_policy(ref: str, spec):
         )
     try:
         fn = getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError) as e:
-        raise ValueError(f"--policy {ref!r}: cannot import it ({e})") from None
+    except (Exception, SystemExit) as e:  # a user's module: a SyntaxError, a raise on import
+        raise ValueError(f"--policy {ref!r}: cannot import it ({first_line(e)})") from None
     if not callable(fn) and not callable(getattr(fn, "act", None)):
         raise ValueError(f"--policy {ref!r} is neither callable nor has an act method")
     return CallablePolicy(fn, ref)
+
+
+def check_outputs(*paths) -> None:
+    """Output files (``--json``, ``--leaderboard``, ``--out``): each a file in an existing folder,
+    checked before anything is graded or written."""
+    for f in paths:
+        if f and Path(f).is_dir():
+            raise ValueError(f"{f} is a folder; give a file name")
+        if f and not Path(f).parent.is_dir():
+            raise ValueError(f"no such folder for {f}")
 
 
 def grading_seeds(spec, episodes: int | None = None) -> range:
@@ -206,54 +262,3 @@ def summary(g: dict) -> str:
         mark = ", excludes 0" if c["excludes_zero"] else ""
         s += f"\n  minus {c['against']}: {c['diff']:+.2f} [{lo:+.2f}, {hi:+.2f}] (Newcombe{mark})"
     return s
-
-
-def append_leaderboard(path: str | os.PathLike, g: dict) -> None:
-    """One JSON line per grade (per-episode outcomes left out); appended with one write."""
-    entry = {k: v for k, v in g.items() if k not in ("outcomes", "comparison")}
-    line = (json.dumps(entry, sort_keys=True) + "\n").encode()
-    fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-    try:
-        os.write(fd, line)
-    finally:
-        os.close(fd)
-
-
-def read_leaderboard(path: str | os.PathLike) -> list[dict]:
-    rows = []
-    for i, line in enumerate(Path(path).read_text(encoding="utf-8").splitlines(), 1):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError:
-            raise ValueError(f"{path}:{i}: not a JSON line") from None
-        if not isinstance(row, dict) or row.get("format") != GRADE_FORMAT:
-            raise ValueError(f"{path}:{i}: not a hilserl grade")
-        rows.append(row)
-    if not rows:
-        raise ValueError(f"{path}: empty leaderboard")
-    return rows
-
-
-def leaderboard_table(rows: list[dict]) -> str:
-    """Per task, best first: success (Wilson 95%), then the lower mean final distance."""
-    lines = []
-    for task in sorted({r["task"] for r in rows}):
-        group = sorted((r for r in rows if r["task"] == task),
-                       key=lambda r: (-r["success_rate"], r["mean_final_distance"]))  # fmt: skip
-        seeds = {tuple(r["seeds"]) for r in group}
-        first, last = group[0]["seeds"]
-        where = f"test seeds {first}-{last}" if len(seeds) == 1 else "mixed seed ranges!"
-        lines += [f"{task}, success radius {group[0]['success_radius']:g} m, {where}", ""]
-        head = ["#", "policy", "success k/N [95% CI]", "mean final dist (m)", "hilserl"]
-        body = [[str(i), r["policy"],
-                 f"{r['successes']}/{r['episodes']} {r['success_rate']:.2f} "
-                 f"[{r['success_ci'][0]:.2f}, {r['success_ci'][1]:.2f}]",
-                 f"{r['mean_final_distance']:.4f}", r["hilserl_version"]]
-                for i, r in enumerate(group, 1)]  # fmt: skip
-        widths = [max(map(len, col)) for col in zip(head, *body, strict=True)]
-        fmt = "  ".join(f"{{:<{w}}}" for w in widths)
-        lines += [fmt.format(*head), fmt.format(*("-" * w for w in widths))]
-        lines += [fmt.format(*b).rstrip() for b in body] + [""]
-    return "\n".join(lines).rstrip() + "\n"

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hilserl.core.io import RunFileError
 from hilserl.experiment.corrections import COLUMNS, corrections_dict
 from hilserl.tasks.spec import TaskSpec
 
@@ -137,16 +138,43 @@ def export_corrections(corr: dict, spec: TaskSpec, dataset_id: str, root: str | 
     return path
 
 
-def _open(ref: str | Path, root):
-    minari = _minari()
+def _local_folder(ref: str | Path, root) -> Path:
+    """The folder a dataset reference names: itself, or an id under the datasets folder (root,
+    else $MINARI_DATASETS_PATH, else Minari's ~/.minari/datasets). hilserl never downloads."""
     p = Path(ref)
-    if p.is_dir():  # a dataset folder (or its data folder)
-        return minari.MinariDataset(p / "data" if (p / "data").is_dir() else p)
-    _check_id(str(ref))
-    if root is None:
-        return minari.load_dataset(str(ref))
-    with _datasets_root(root):
-        return minari.load_dataset(str(ref))
+    if p.is_dir():
+        return p
+    if not DATASET_ID.match(str(ref)):
+        raise RunFileError(f"--corrections-from {ref}: no such dataset folder (nor a Minari "
+                           "dataset id, 'namespace/name-v0')")  # fmt: skip
+    base = root or os.environ.get("MINARI_DATASETS_PATH") or Path.home() / ".minari" / "datasets"
+    if not (Path(base) / str(ref)).is_dir():
+        raise RunFileError(
+            f"--corrections-from {ref}: no such Minari dataset in {base} (hilserl "
+            "never downloads one: give its folder, or MINARI_DATASETS_PATH)"
+        )
+    return Path(base) / str(ref)
+
+
+def _open(ref: str | Path, root):
+    folder = _local_folder(ref, root)
+    minari = _minari()
+    data = folder / "data" if (folder / "data").is_dir() else folder
+    try:
+        return minari.MinariDataset(data)
+    except ValueError as e:  # json's errors among them: they name no file
+        raise RunFileError(f"{data / 'metadata.json'}: not a readable Minari dataset "
+                           f"({str(e).splitlines()[0][:120] if str(e) else type(e).__name__})"
+                           ) from None  # fmt: skip
+
+
+def check_dataset(ref: str | Path, spec: TaskSpec, root=None) -> None:
+    """--corrections-from REF, before the run writes anything: a local dataset whose spaces are
+    the task's."""
+    ds = _open(ref, root)
+    env = spec.make_env()
+    env.close()
+    _check_shapes(f"dataset {ref!s}", ds.observation_space.shape, ds.action_space.shape, spec, env)
 
 
 def _last_info(spec: TaskSpec, infos: dict):

@@ -43,13 +43,53 @@ HUD_LABELS = (
 )  # fmt: skip
 
 
+# opens (and closes) a hidden GLFW window: in a child, so a display that hangs or crashes GLFW
+# costs the run nothing
+_PROBE = (
+    "import sys, warnings; warnings.simplefilter('ignore'); import glfw\n"
+    "ok = glfw.init()\nif ok: glfw.window_hint(glfw.VISIBLE, 0)\n"
+    "w = ok and glfw.create_window(64, 64, 'probe', None, None)\nsys.exit(0 if w else 3)"
+)
+
+
 def display_problem() -> str | None:
-    """Why a window cannot open here, in one line, or None."""
-    if os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+    """Why a window cannot open here, in one line, or None: checked by opening one."""
+    import subprocess
+    import sys
+
+    shown = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    if not shown:
+        return ("--interventions human needs a display, and DISPLAY is unset (headless "
+                "machine?): run it in a desktop session or under xvfb-run, or replay a recorded "
+                "session with --human-replay RUN")  # fmt: skip
+    try:
+        p = subprocess.run([sys.executable, "-c", _PROBE], capture_output=True, timeout=30)
+        ok = p.returncode == 0
+    except subprocess.TimeoutExpired:
+        ok = False
+    if ok:
         return None
-    return ("--interventions human needs a display, and DISPLAY is unset (headless machine?): "
-            "run it in a desktop session or under xvfb-run, or replay a recorded session "
-            "with --human-replay RUN")  # fmt: skip
+    return (f"--interventions human: cannot open a window on display {shown} (GLFW failed to "
+            "start there: no X server, or no OpenGL?); check the display, or replay a recorded "
+            "session with --human-replay RUN")  # fmt: skip
+
+
+def check_recorded(rec, path) -> dict:
+    """A recorded session (``interventions.pt``'s ``human``: an ``InputLog`` state), checked:
+    takeover, target (N, 2) and mark, one row per online step, the marks in range."""
+    from hilserl.core.io import RunFileError
+
+    keys = ("takeover", "target", "mark")
+    if not isinstance(rec, dict) or any(not torch.is_tensor(rec.get(k)) for k in keys):
+        raise RunFileError(f"{path}: its recorded session lacks {', '.join(keys)} (as tensors)")
+    n = rec["mark"].shape[0] if rec["mark"].ndim == 1 else -1
+    if rec["takeover"].shape != (n,) or rec["target"].shape != (n, 2):
+        raise RunFileError(f"{path}: its recorded session's columns differ in length")
+    if not torch.isfinite(rec["target"].double()).all():
+        raise RunFileError(f"{path}: its recorded session has non-finite targets")
+    if n and not (int(rec["mark"].min()) >= 0 and int(rec["mark"].max()) < len(MARKS)):
+        raise RunFileError(f"{path}: its recorded session has marks outside 0..{len(MARKS) - 1}")
+    return rec
 
 
 def teleop_action(env, target: np.ndarray) -> np.ndarray:
