@@ -207,6 +207,8 @@ CASES = [
     ([*CLF, "{f}/extra_notclf"], "is not a --reward classifier run"),
     ([*CLF, "{f}/nosuch"], "no such run folder"),
     ([*CLF, "{fin}"], "is a run on 'hilserl/PusherReach-v0', not on pusher_precise"),
+    ([*CLF, "{new}"], "is this run's own --out folder"),
+    ([*HUMAN, "{new}"], "is this run's own --out folder"),
     # T2: an episode that could grow without bound is refused up front
     (["run", "--env", f"{HENV}:endless"], "over the bound of 10,000"),
     (["grade", "--env", f"{HENV}:endless", "--policy", "expert"], "--episode-bound N"),
@@ -256,8 +258,8 @@ CASES = [
 @pytest.mark.parametrize("args,needle", CASES, ids=[" ".join(a)[:70] for a, _ in CASES])
 def test_hostile_input_is_one_line_and_writes_nothing(fin, files, tmp_path, args, needle):
     before = snapshot(fin)
-    args = [a.format(f=files, fin=fin) for a in args]
     new = tmp_path / "new"
+    args = [a.format(f=files, fin=fin, new=new) for a in args]
     if args[0] == "run":
         if args[1:] == ["--out-is-a-file"]:
             args = ["run", "--smoke", "--out", str(fin / "config.json")]
@@ -417,3 +419,32 @@ def test_an_onnx_file_of_other_sizes_is_refused_naming_them(tmp_path, monkeypatc
     path.write_bytes(b"x")
     with pytest.raises(RunFileError, match="maps 7-d observations to 2-d actions; the task's"):
         load_graded_policy(str(path), tasks.get("pusher_reach"))
+
+
+def test_force_removes_every_artefact_of_the_old_run(tmp_path):
+    """A stale classifier.pt (or audit, or session) beside a new run would be read as its own."""
+    from hilserl.experiment.snapshot import ARTEFACTS, clear_for_force
+
+    for name in ("classifier.pt", "classifier_online.pt", "interventions.pt", "diagnostics.png"):
+        assert name in ARTEFACTS
+        (tmp_path / name).write_bytes(b"old")
+    clear_for_force(tmp_path)
+    assert not any(tmp_path.iterdir())
+
+
+NO_GUARD = """import sys
+sys.path.insert(0, {root!r})
+from hilserl.api import run
+from tests.test_api import point_spec
+m = run(point_spec(), {out!r}, smoke=True, quiet=True, parallel_arms=True)
+print("finished", m["task"])
+"""
+
+
+def test_api_run_from_a_script_without_a_main_guard_finishes(tmp_path):
+    script = tmp_path / "s.py"
+    script.write_text(NO_GUARD.format(root=str(ROOT), out=str(tmp_path / "run")))
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                       timeout=600, cwd=tmp_path)  # fmt: skip
+    assert p.returncode == 0 and "finished point_goal" in p.stdout, p.stderr
+    assert "add the guard" in p.stdout and (tmp_path / "run" / "metrics.json").is_file()

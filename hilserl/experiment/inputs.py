@@ -27,6 +27,11 @@ def check_inputs(given, cfg, spec, dims, seeds: dict) -> None:
 
         if problem := display_problem():
             raise ValueError(problem)
+    reads = [("--human-replay", cfg.human_replay)]
+    reads += [("--classifier-extra", d) for d in cfg.classifier_extra]
+    for flag, d in reads:
+        if d and Path(d).resolve() == out.resolve():  # --force would remove what it reads
+            raise ValueError(f"{flag} {d} is this run's own --out folder; copy it elsewhere")
     if cfg.human_replay and cfg.interventions and "hil" in cfg.arm_list():
         check_replay(Path(cfg.human_replay), cfg, spec)
     for d in cfg.classifier_extra:

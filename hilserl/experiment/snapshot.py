@@ -26,6 +26,7 @@ BUDGET = "budget"  # --save-at: the actors at intermediate budgets
 ARTEFACTS = (
     "corrections.pt", "prior_actor.pt", "hil_actor.pt", "scratch_actor.pt",
     "hil_final_actor.pt", "scratch_final_actor.pt", "curve.png", "video.mp4", "serl.rrd",
+    "diagnostics.png", "classifier.pt", "classifier_online.pt", "interventions.pt", "viewer.png",
 )  # fmt: skip
 # flags that may differ between a run and its --resume: they change nothing computed
 RESUME_FREE = frozenset(
