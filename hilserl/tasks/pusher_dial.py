@@ -67,8 +67,9 @@ TURN_MIN, TURN_MAX = 0.7, 2.0  # |target - start| (rad): 40 - 115 degrees, 4.2 -
 INIT_QPOS_NOISE, INIT_QVEL_NOISE = 0.1, 0.005  # the arm's start noise, as pusher_push
 
 OBS_DIM = 21
-# typical magnitudes, as pusher_push's: positions 0.1 m, joint speeds 4 rad/s, the bar's speed
-# ~5 rad/s under the expert's pushes (the handle at ~0.2 m/s), unit vectors 1
+# typical magnitudes, as pusher_push's: positions 0.1 m, joint speeds 4 rad/s, unit vectors 1,
+# the bar's speed 5 rad/s (under the expert's pushes it turns at a median 2.4 rad/s while moving,
+# 6.4 at the 95th percentile, 7.8 at most, on 50 tuning layouts)
 OBS_SCALE = (1.0,) * 4 + (4.0, 4.0) + (0.1,) * 4 + (1.0, 1.0, 5.0) + (1.0,) * 4 + (0.1,) * 4
 
 
