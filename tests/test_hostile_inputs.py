@@ -148,6 +148,7 @@ def _classifier_extras(f: Path) -> None:
     for name, ck in variants.items():
         _fake_run(f / f"extra_{name}", conf, {"classifier_online.pt": ck})
     _fake_run(f / "extra_nofile", conf, {})
+    _fake_run(f / "badcorr", conf, {"corrections.pt": {"obs": torch.zeros(3, 18)}})
     _fake_run(f / "extra_notclf", conf | {"reward": ""}, {"classifier_online.pt": variants["dims"]})
 
 
@@ -224,6 +225,7 @@ CASES = [
     ([*GRADE, "{f}/notsb3.zip"], "not a Stable-Baselines3 model"),
     ([*GRADE, "{f}/othermodule.zip"], "not a Stable-Baselines3 model"),
     (["export", "--run", "{f}/othertask", "--out", "{f}/x.onnx"], "was trained on"),
+    (["export-corrections", "--run", "{f}/badcorr", "--dataset-id", "a/b-v0"], "lacks action"),
     ([*HUMAN, "{f}/replay_nomark"], "lacks takeover, target, mark"),
     ([*HUMAN, "{f}/replay_list"], "lacks takeover, target, mark"),
     ([*HUMAN, "{f}/replay_marks"], "marks outside 0..3"),

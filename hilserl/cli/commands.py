@@ -38,11 +38,13 @@ def cmd_run(ns: argparse.Namespace) -> int:
 def cmd_export(ns: argparse.Namespace) -> int:
     from hilserl.core.io import safe_torch_load
     from hilserl.core.policies import run_task
+    from hilserl.experiment.corrections import check_corrections
     from hilserl.interop.minari import export_corrections
 
     run = Path(ns.run)
     spec = run_task(run)
-    corr = safe_torch_load(run / "corrections.pt")
+    path = run / "corrections.pt"
+    corr = check_corrections(safe_torch_load(path), path)  # the one loader of the format
     corr.pop("fingerprint", None)
     root = Path(ns.root) if ns.root else run / "minari"
     path = export_corrections(corr, spec, ns.dataset_id, root)
