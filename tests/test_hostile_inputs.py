@@ -177,6 +177,7 @@ HUMAN = ["run", "--env", "pusher_push", "--smoke", "--quiet", "--arms", "hil", "
          "human", "--human-replay"]  # fmt: skip
 CLF = ["run", "--env", "pusher_precise", "--reward", "classifier", "--smoke", "--quiet",
        "--classifier-extra"]  # fmt: skip
+RENDER = ["render", "--policy", "expert", "--out", "{f}/x.mp4"]
 NAN_GRADE = ["grade", "--env", f"{HENV}:nan_metric", "--policy", "expert"]
 SWEEP = ["sweep", "--smoke", "--seeds", "0", "--out", "{f}/sw", "--lr"]
 # (args, words of the one error line); {f}: the hostile files, {fin}: the finished run; a `run`
@@ -240,6 +241,8 @@ CASES = [
     ([*GRADE, "tests.hostile_policies:exiter"], "raised SystemExit"),
     ([*GRADE, "tests.hostile_policies:complex_action"], "complex-valued action"),
     ([*GRADE, "tests.hostile_policies:strings"], "non-numeric action"),
+    ([*GRADE, "tests.hostile_policies:huge"], "non-finite action [inf, inf]"),
+    ([*RENDER, "--env", f"{HENV}:fine"], "hostile/Fine-v0: no offscreen render"),
     ([*GRADE, ""], "--policy is empty"),
     ([*GRADE, "expert", "--json", "{f}"], "is a folder; give a file name"),
     ([*GRADE, "expert", "--leaderboard", "{f}"], "is a folder"),

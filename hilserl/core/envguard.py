@@ -135,3 +135,11 @@ def check_final_metric(spec: TaskSpec, value: float, seed, step: int) -> float:
         raise EnvError(f"env {spec.env_id}, episode seed {seed}, step {step}: the env's final "
                        f"metric is {value}")  # fmt: skip
     return value
+
+
+def offscreen_env(spec: TaskSpec, kwargs: dict) -> gym.Env:
+    """The task's env made to render offscreen; one line if it cannot (a third-party env)."""
+    try:
+        return spec.make_env(None, **kwargs)
+    except Exception as e:
+        raise ValueError(f"{spec.env_id}: no offscreen render ({first_line(e)})") from None

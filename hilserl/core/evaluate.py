@@ -112,7 +112,8 @@ class Evaluator:
             actions = np.asarray(actions)
             if actions.dtype.kind == "c":  # float32 would keep the real part without a word
                 raise PolicyError(f"the policy returned a complex-valued action {where}")
-            actions = actions.astype(np.float32, copy=False)
+            with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: inf, refused
+                actions = actions.astype(np.float32, copy=False)
         except (TypeError, ValueError) as e:
             if isinstance(e, PolicyError):
                 raise

@@ -56,7 +56,8 @@ class CallablePolicy:
             if a.dtype.kind == "c":  # float32 would keep the real part without a word
                 raise EpisodeError(i, f"{self.name} returned a complex-valued action")
             try:
-                out.append(a.astype(np.float32))
+                with np.errstate(over="ignore", invalid="ignore"):  # beyond float32: inf, refused
+                    out.append(a.astype(np.float32))
             except (TypeError, ValueError):
                 raise EpisodeError(i, f"{self.name} returned a non-numeric action") from None
             if out[-1].shape != out[0].shape:

@@ -36,6 +36,7 @@ import mujoco
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from hilserl.core.envguard import offscreen_env
 from hilserl.core.io import atomic_path
 from hilserl.tasks import TaskSpec, get
 
@@ -311,7 +312,7 @@ def render_rollouts(
     frames = rendered = 0
     try:
         for name, policy in policies.items():
-            env = spec.make_env(None, **kwargs)
+            env = offscreen_env(spec, kwargs)
             panels.append(_Panel(name, policy, spec, env, width, height, classifier))
         # the project's atomic writer: a temp name beside ``out`` that replaces it when complete
         with atomic_path(out, suffix=".tmp.mp4") as tmp, contextlib.ExitStack() as stop:
