@@ -120,7 +120,7 @@ def table(res: dict, target: float) -> tuple[str, dict]:
     return "\n".join(lines), summary
 
 
-def figure(summary: dict, path: Path) -> None:
+def figure(summary: dict, path: Path, extra: dict | None = None) -> None:
     """Success against expert steps for every arm, one point per budget (the human-effort axis)."""
     import matplotlib
 
@@ -138,6 +138,10 @@ def figure(summary: dict, path: Path) -> None:
         for b, xx, yy in zip(steps, x, y, strict=True):
             ax.annotate(f"{b // 1000}k", (xx, yy), textcoords="offset points", xytext=(4, 4),
                         fontsize=7)  # fmt: skip
+    for i, (name, e) in enumerate((extra or {}).items()):  # imitation arms: one point each
+        y = e["successes"] / e["n"]
+        ax.errorbar([e["expert_steps"]], [y], yerr=[[y - e["ci"][0]], [e["ci"][1] - y]],
+                    marker="sdP^v"[i % 5], capsize=3, linestyle="none", label=name)  # fmt: skip
     ax.set_xlabel("expert steps (demonstrations + interventions)")
     ax.set_ylabel("test success (pooled over seeds, 95% CI)")
     ax.set_ylim(0, 1.02)
@@ -153,16 +157,23 @@ def main(argv=None) -> int:
     p.add_argument("--target", type=float, default=0.9, help="success for samples-to-target")
     p.add_argument("--figure", default="", help="write the success-vs-expert-steps figure here")
     p.add_argument("--json", default="", help="write the table's figures here")
+    p.add_argument("--seeds", type=int, nargs="*", default=None, help="only these seed runs")
+    p.add_argument("--imitation", default="", help="imitation.py --json output: drawn as points")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     res = collect(Path(a.root), a.episodes)
+    if a.seeds is not None:
+        res = {arm: {b: {s: g for s, g in by.items() if s in a.seeds} for b, by in r.items()}
+               for arm, r in res.items()}  # fmt: skip
+        res = {arm: {b: by for b, by in r.items() if by} for arm, r in res.items()}
     if not res:
         print(f"no budget/*_final.pt under {a.root} (runs made with --save-at?)", file=sys.stderr)
         return 2
     text, summary = table(res, a.target)
     print(text)
     if a.figure:
-        figure(summary, Path(a.figure))
+        extra = read_json(a.imitation) if a.imitation else {}
+        figure(summary, Path(a.figure), extra)
     if a.json:
         atomic_write_json(a.json, summary)
     return 0

@@ -31,7 +31,7 @@ import torch
 from eval.stats import wilson_interval
 from hilserl import tasks
 from hilserl.core.evaluate import Evaluator
-from hilserl.core.io import read_json, safe_torch_load
+from hilserl.core.io import atomic_write_json, read_json, safe_torch_load
 from hilserl.core.policies import TorchPolicy, load_actor
 from hilserl.core.seeding import TEST_SEED_START, torch_gen
 from hilserl.experiment.build import Dims
@@ -100,11 +100,15 @@ def main(argv=None) -> int:
     p.add_argument("--budget", type=int, default=20_000)
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--steps", type=int, default=5_000, help="gradient steps per fit")
+    p.add_argument("--seeds", type=int, nargs="*", default=None, help="only these seed runs")
+    p.add_argument("--json", default="", help="write the pooled figures here")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     rows: dict[str, list] = {}
     found = Path(a.root).glob(f"*/budget/hil_step{a.budget}_final.pt")
     runs = sorted(r.parent.parent for r in found)
+    if a.seeds is not None:
+        runs = [r for r in runs if read_json(r / "config.json")["seed"] in a.seeds]
     for run in runs:
         cfg = read_json(run / "config.json")
         spec, seed = tasks.get(cfg["env_id"]), int(cfg["seed"])
@@ -130,12 +134,17 @@ def main(argv=None) -> int:
             print(f"seed {seed}  {name:<30} {r.successes}/{r.n}  expert labels {n:,}", flush=True)
         ev.close()
     print("\npooled over seeds (test success, Wilson 95%), mean expert labels:")
+    pooled = {}
     for name, rs in rows.items():
         k, n = sum(r[1] for r in rs), sum(r[2] for r in rs)
         lo, hi = wilson_interval(k, n)
+        pooled[name] = {"successes": k, "n": n, "ci": [lo, hi],
+                        "expert_steps": float(np.mean([r[3] for r in rs]))}  # fmt: skip
         per = " ".join(f"{s}:{kk / nn:.2f}" for s, kk, nn, _ in rs)
         labels = np.mean([r[3] for r in rs])
         print(f"  {name:<30} {k}/{n} {k / n:.2f} [{lo:.2f}, {hi:.2f}]  {labels:,.0f}  ({per})")
+    if a.json:
+        atomic_write_json(a.json, pooled)
     return 0 if rows else 2
 
 

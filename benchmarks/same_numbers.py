@@ -16,6 +16,7 @@ import torch
 
 from hilserl.experiment.metrics import upgrade
 
+ADDED: list[str] = []  # keys only the second run has (a newer schema's additions)
 SKIP = {"wall_clock", "out", "schema"}  # the wall-clock, where it was written, the file format
 
 
@@ -24,8 +25,10 @@ def _diff(a, b, path: str, out: list[str]) -> None:
         for k in sorted(set(a) | set(b)):
             if k in SKIP:
                 continue
-            if k not in a or k not in b:
-                out.append(f"{path}/{k}: only in {'the second' if k not in a else 'the first'}")
+            if k not in b:
+                out.append(f"{path}/{k}: only in the first")
+            elif k not in a:  # a key the newer code adds: reported, not a moved number
+                ADDED.append(f"{path}/{k}")
             else:
                 _diff(a[k], b[k], f"{path}/{k}", out)
     elif a != b and not (a != a and b != b):  # NaN == NaN here
@@ -61,6 +64,8 @@ def main(argv: list[str]) -> int:
     diffs = compare(a, b)
     for d in diffs:
         print(d)
+    if ADDED:
+        print("keys only the second run has (not compared):", ", ".join(ADDED))
     n = len(list(a.glob("*actor.pt")))
     print("identical" if not diffs else f"{len(diffs)} differences", f"({n} actors compared)")
     return 1 if diffs else 0
