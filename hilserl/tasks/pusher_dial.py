@@ -41,19 +41,18 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from hilserl.tasks.arm2link import REACH, Arm2LinkEnv, resolve_model
-from hilserl.tasks.pusher_push import RECOMMENDED
-from hilserl.tasks.spec import Budgets, TaskSpec
+from hilserl.tasks import contact
+from hilserl.tasks.arm2link import REACH, resolve_model
+from hilserl.tasks.contact import ContactEnv
 
 ENV_ID = "hilserl/PusherDial-v0"
-TIMESTEP = 0.005  # from the MJCF, as pusher_push: the contact's solref needs 2 steps
-FRAME_SKIP = 4  # 0.02 s control period, as every arm task
+# from the MJCF, as pusher_push (the contact's solref needs 2 steps); 0.02 s control period
+TIMESTEP, FRAME_SKIP = 0.005, 4
 MAX_EPISODE_STEPS = 100
 # arc at the free end (m): 0.1 rad. A bar spun to a uniformly random angle lands within it 3.2 %
 # of the time, the floor under random play's success; at 0.01 m (0.167 rad, 5.3 %) uniform
 # random play succeeded 0.0425 of 400 episodes, too near the suite's 0.05 bound
 SUCCESS_RADIUS = 0.006
-REWARD_TYPES = ("dense", "sparse")
 DIST_WEIGHT, NEAR_WEIGHT, CTRL_COST_WEIGHT = 1.0, 0.5, 0.1  # Gymnasium Pusher's weights
 BAR_LENGTH = 0.06  # pivot -> free end (m), from the MJCF; tests check it
 BAR_RADIUS = 0.008
@@ -85,28 +84,20 @@ def wrap(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
-class PusherDialEnv(Arm2LinkEnv):
+class PusherDialEnv(ContactEnv):
     """The pusher_dial task. Every setting is a keyword argument."""
 
     def __init__(
         self,
-        model_path: str | os.PathLike | None = None,
-        reward_type: str = "dense",
-        terminate_on_success: bool = False,
-        success_radius: float = SUCCESS_RADIUS,
-        pivot_min_radius: float = PIVOT_MIN_RADIUS,
-        pivot_max_radius: float = PIVOT_MAX_RADIUS,
-        turn_min: float = TURN_MIN,
-        turn_max: float = TURN_MAX,
-        init_qpos_noise: float = INIT_QPOS_NOISE,
-        init_qvel_noise: float = INIT_QVEL_NOISE,
+        model_path: str | os.PathLike | None = None, reward_type: str = "dense",
+        terminate_on_success: bool = False, success_radius: float = SUCCESS_RADIUS,
+        pivot_min_radius: float = PIVOT_MIN_RADIUS, pivot_max_radius: float = PIVOT_MAX_RADIUS,
+        turn_min: float = TURN_MIN, turn_max: float = TURN_MAX,
+        init_qpos_noise: float = INIT_QPOS_NOISE, init_qvel_noise: float = INIT_QVEL_NOISE,
         render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
-        camera_name: str = "top",
-    ):
-        if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        width: int = 480, height: int = 480, camera_name: str = "top",
+    ):  # fmt: skip
+        contact.check_reward_type(reward_type)
         if not 0 < success_radius < BAR_LENGTH * turn_min:
             # a bar starting inside the success arc would be an episode solved at reset
             raise ValueError("need 0 < success_radius < BAR_LENGTH * turn_min")
@@ -116,16 +107,12 @@ class PusherDialEnv(Arm2LinkEnv):
         ):
             raise ValueError("inconsistent layout: check the pivot radii and the turn range")
         path = resolve_model(model_path, "pusher_dial.xml")
-        self.reward_type = reward_type
-        self.terminate_on_success = bool(terminate_on_success)
-        self.success_radius = float(success_radius)
+        noise = (init_qpos_noise, init_qvel_noise)
+        self._store_settings(reward_type, terminate_on_success, success_radius, noise)
         self.pivot_radii = (float(pivot_min_radius), float(pivot_max_radius))
         self.turns = (float(turn_min), float(turn_max))
-        self.init_qpos_noise, self.init_qvel_noise = float(init_qpos_noise), float(init_qvel_noise)
         render = {"render_mode": render_mode, "width": width, "height": height}
-        space = _observation_space(self.pivot_radii[1])
-        self._init_mujoco(path, FRAME_SKIP, space, camera_name=camera_name, **render)
-        self._init_task(path)
+        self._open(path, FRAME_SKIP, _observation_space(self.pivot_radii[1]), camera_name, **render)
 
     def _init_task(self, path: str) -> None:
         m, obj = self.model, mujoco.mjtObj
@@ -181,10 +168,7 @@ class PusherDialEnv(Arm2LinkEnv):
         self.data.mocap_pos[self._mocap] = pivot
         half = self.target_angle / 2
         self.data.mocap_quat[self._mocap] = (np.cos(half), 0.0, 0.0, np.sin(half))
-        n_arm = len(self._arm_qpos)
-        qpos, qvel = self.init_qpos.copy(), self.init_qvel.copy()
-        qpos[self._arm_qpos] += rng.uniform(-self.init_qpos_noise, self.init_qpos_noise, n_arm)
-        qvel[self._arm_dof] += rng.uniform(-self.init_qvel_noise, self.init_qvel_noise, n_arm)
+        qpos, qvel = contact.noisy_arm_state(self)
         qpos[self._dial_qpos], qvel[self._dial_dof] = start, 0.0
         self.set_state(qpos, qvel)  # mj_forward: the moved pivot is in every position after
         return self._get_obs()
@@ -200,69 +184,34 @@ class PusherDialEnv(Arm2LinkEnv):
 
     def _metrics(self) -> dict:
         d, near = self.distance(), float(np.linalg.norm(self.handle() - self.fingertip()))
-        return {
-            "distance": d,
-            "is_success": d < self.success_radius,
-            "angle_error": self.angle_error(),
-            "tip_to_handle": near,
-            # fixed weights, not the reward's: an intervener's signal should not move with them
-            "progress_cost": d + NEAR_WEIGHT / DIST_WEIGHT * near,
-        }
-
-    def _get_reset_info(self) -> dict:
-        return self._metrics()
+        middle = {"angle_error": self.angle_error(), "tip_to_handle": near}
+        # fixed weights, not the reward's: an intervener's signal should not move with them
+        return contact.contact_metrics(
+            d, self.success_radius, middle, d + NEAR_WEIGHT / DIST_WEIGHT * near
+        )
 
     def step(self, action):
         a = self.check_action(action)
         self.do_simulation(a, self.frame_skip)
         info = self._metrics()
-        reward_dist = -DIST_WEIGHT * info["distance"]
-        reward_near = -NEAR_WEIGHT * info["tip_to_handle"]
-        reward_ctrl = -CTRL_COST_WEIGHT * float(a @ a)
-        dense = reward_dist + reward_near + reward_ctrl
-        if self.reward_type == "dense":
-            terms = {"reward_dist": reward_dist, "reward_near": reward_near,
-                     "reward_ctrl": reward_ctrl}  # fmt: skip
-        else:
-            terms = {"reward_success": float(info["is_success"])}
+        weights = (DIST_WEIGHT, NEAR_WEIGHT, CTRL_COST_WEIGHT)
+        terms, dense = contact.contact_reward(self, a, info, "tip_to_handle", weights)
         info |= terms | {"dense_reward": dense}
         terminated = self.terminate_on_success and info["is_success"]
         return self._get_obs(), float(sum(terms.values())), terminated, False, info
 
 
 THRESHOLD = SUCCESS_RADIUS  # samples-to-threshold: eval mean final arc below the success arc
-SPEC = TaskSpec(
-    name="pusher_dial",
-    env_id=ENV_ID,
-    entry_point="hilserl.tasks.pusher_dial:PusherDialEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-    expert="scripted_expert.pusher_dial:DialExpert",
-    threshold=THRESHOLD,
-    success_radius=SUCCESS_RADIUS,
-    metric="distance",
-    progress="progress_cost",  # the arc alone is flat through the approach
-    obs_scale=OBS_SCALE,
-    kwargs={"reward_type": "dense"},
-    budgets=Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000),
-    # `python -m hilserl.tasks.calibration pusher_dial --bc` (hilserl.tasks.calibration.measure
-    # with its defaults): expert and uniform random on 400 fresh layouts each (seeds 6,000,000+,
-    # 6,500,000+), the clone of 60 expert episodes the mean of training seeds 0-2 (0.09, 0.08,
-    # 0.11) on 100 layouts (4,000,000+); the expert's median time to success is 41 steps.
-    # Measured with mujoco 4.0.1 and torch 2.13 (CPU, one thread) before any online run.
-    calibration={
-        "expert_success": 1.0,
-        "expert_final": 0.00094,
-        "random_success": 0.03,
-        "random_final": 0.0848,
-        "bc60_success": 0.0933,
-    },  # fmt: skip
-    recommended=RECOMMENDED,
-    default_preset="recommended",
-    rewards={
-        "dense": {"reward_type": "dense", "terminate_on_success": False},
-        "sparse": {"reward_type": "sparse", "terminate_on_success": True},
-    },
-    success_termination="terminate_on_success",
+# progress: the arc alone is flat through the approach. Calibration: `python -m
+# hilserl.tasks.calibration pusher_dial --bc` (hilserl.tasks.calibration.measure with its
+# defaults): expert and uniform random on 400 fresh layouts each (seeds 6,000,000+, 6,500,000+),
+# the clone of 60 expert episodes the mean of training seeds 0-2 (0.09, 0.08, 0.11) on 100
+# layouts (4,000,000+); the expert's median time to success is 41 steps. Measured with mujoco
+# 4.0.1 and torch 2.13 (CPU, one thread) before any online run.
+SPEC = contact.contact_spec(
+    PusherDialEnv, "scripted_expert.pusher_dial:DialExpert",
+    calibration={"expert_success": 1.0, "expert_final": 0.00094, "random_success": 0.03,
+                 "random_final": 0.0848, "bc60_success": 0.0933},
     description="turn a hinged bar to a target angle by pushing it; dense reward",
     tags=("medium", "dense", "contact"),
-)
+)  # fmt: skip

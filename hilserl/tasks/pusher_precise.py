@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import os
 
-from hilserl.tasks.pusher_push import MAX_EPISODE_STEPS, OBS_SCALE, RECOMMENDED, PusherPushEnv
-from hilserl.tasks.spec import Budgets, TaskSpec
+from hilserl.tasks.contact import contact_spec
+
+# push's MAX_EPISODE_STEPS and OBS_SCALE are this task's too (contact_spec reads them here)
+from hilserl.tasks.pusher_push import MAX_EPISODE_STEPS, OBS_SCALE, PusherPushEnv  # noqa: F401
 
 __all__ = ["ENV_ID", "SPEC", "SUCCESS_RADIUS", "PusherPreciseEnv"]
 
@@ -49,38 +51,15 @@ class PusherPreciseEnv(PusherPushEnv):
 
 
 THRESHOLD = SUCCESS_RADIUS  # samples-to-threshold: eval mean final distance below the radius
-SPEC = TaskSpec(
-    name="pusher_precise",
-    env_id=ENV_ID,
-    entry_point="hilserl.tasks.pusher_precise:PusherPreciseEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-    expert="scripted_expert.pusher_precise:PreciseExpert",
-    threshold=THRESHOLD,
-    success_radius=SUCCESS_RADIUS,
-    metric="distance",
-    progress="progress_cost",  # push's: the distance alone is flat through the approach
-    obs_scale=OBS_SCALE,
-    kwargs={"reward_type": "dense"},
-    budgets=Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000),
-    # `python -m hilserl.tasks.calibration pusher_precise --bc` (hilserl.tasks.calibration.measure
-    # with its defaults): expert and uniform random on 400 fresh layouts each (seeds 6,000,000+,
-    # 6,500,000+), the clone of 60 expert episodes the mean of training seeds 0-2 (0.10, 0.05,
-    # 0.10) on 100 layouts (4,000,000+); the expert's median time to success is 52 steps.
-    # Measured with mujoco 4.0.1 and torch 2.13 (CPU, one thread) before any online run.
-    calibration={
-        "expert_success": 1.0,
-        "expert_final": 0.00242,
-        "random_success": 0.0125,
-        "random_final": 0.1295,
-        "bc60_success": 0.0833,
-    },  # fmt: skip
-    recommended=RECOMMENDED,
-    default_preset="recommended",
-    rewards={
-        "dense": {"reward_type": "dense", "terminate_on_success": False},
-        "sparse": {"reward_type": "sparse", "terminate_on_success": True},
-    },
-    success_termination="terminate_on_success",
+# progress: push's (the distance alone is flat through the approach). Calibration: `python -m
+# hilserl.tasks.calibration pusher_precise --bc` (hilserl.tasks.calibration.measure with its
+# defaults): expert and uniform random on 400 fresh layouts each (seeds 6,000,000+, 6,500,000+),
+# the clone of 60 expert episodes the mean of training seeds 0-2 (0.10, 0.05, 0.10) on 100
+# layouts (4,000,000+); the expert's median time to success is 52 steps. Measured with mujoco
+# 4.0.1 and torch 2.13 (CPU, one thread) before any online run.
+SPEC = contact_spec(
+    PusherPreciseEnv, "scripted_expert.pusher_precise:PreciseExpert",
     description="push a puck onto a goal to within 2 cm (the puck's radius); dense reward",
-    tags=("hard", "dense", "contact"),
-)
+    calibration={"expert_success": 1.0, "expert_final": 0.00242, "random_success": 0.0125,
+                 "random_final": 0.1295, "bc60_success": 0.0833}, tags=("hard", "dense", "contact"),
+)  # fmt: skip

@@ -47,7 +47,9 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from hilserl.tasks.arm2link import REACH, Arm2LinkEnv, resolve_model
+from hilserl.tasks import contact
+from hilserl.tasks.arm2link import REACH, resolve_model
+from hilserl.tasks.contact import ContactEnv
 from hilserl.tasks.spec import Budgets, TaskSpec
 
 ENV_ID = "hilserl/PusherPush-v0"
@@ -57,7 +59,6 @@ CONTROL_DT = TIMESTEP * FRAME_SKIP  # 0.02 s, as pusher_reach
 # the expert's median time to success is 50 steps; at 50 steps it succeeds only 53-65 %
 MAX_EPISODE_STEPS = 100
 SUCCESS_RADIUS = 0.05  # the field's standard (FetchPush, panda-gym, Meta-World push)
-REWARD_TYPES = ("dense", "sparse")
 DIST_WEIGHT = 1.0  # Gymnasium Pusher's reward_dist_weight
 NEAR_WEIGHT = 0.5  # Gymnasium Pusher's reward_near_weight
 CTRL_COST_WEIGHT = 0.1  # Gymnasium Pusher's reward_control_weight
@@ -91,7 +92,7 @@ def _observation_space() -> spaces.Box:
     return spaces.Box(low=low, high=-low, dtype=np.float32)
 
 
-class PusherPushEnv(Arm2LinkEnv):
+class PusherPushEnv(ContactEnv):
     """The pusher_push task. Every setting is a keyword argument.
 
     ``horizon`` is the episode length the out-of-reach penalty counts down from; keep it equal
@@ -99,32 +100,19 @@ class PusherPushEnv(Arm2LinkEnv):
     """
 
     def __init__(
-        self,
-        model_path: str | os.PathLike | None = None,
-        reward_type: str = "dense",
-        terminate_on_success: bool = False,
-        success_radius: float = SUCCESS_RADIUS,
-        dist_weight: float = DIST_WEIGHT,
-        near_weight: float = NEAR_WEIGHT,
-        ctrl_cost_weight: float = CTRL_COST_WEIGHT,
-        puck_min_radius: float = PUCK_MIN_RADIUS,
-        puck_max_radius: float = PUCK_MAX_RADIUS,
-        goal_min_radius: float = GOAL_MIN_RADIUS,
-        goal_max_radius: float = GOAL_MAX_RADIUS,
-        push_min_distance: float = PUSH_MIN_DISTANCE,
-        push_max_distance: float = PUSH_MAX_DISTANCE,
-        line_clearance: float = LINE_CLEARANCE,
-        out_of_reach_radius: float = OUT_OF_REACH_RADIUS,
-        horizon: int = MAX_EPISODE_STEPS,
-        init_qpos_noise: float = INIT_QPOS_NOISE,
-        init_qvel_noise: float = INIT_QVEL_NOISE,
-        render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
+        self, model_path: str | os.PathLike | None = None, reward_type: str = "dense",
+        terminate_on_success: bool = False, success_radius: float = SUCCESS_RADIUS,
+        dist_weight: float = DIST_WEIGHT, near_weight: float = NEAR_WEIGHT,
+        ctrl_cost_weight: float = CTRL_COST_WEIGHT, puck_min_radius: float = PUCK_MIN_RADIUS,
+        puck_max_radius: float = PUCK_MAX_RADIUS, goal_min_radius: float = GOAL_MIN_RADIUS,
+        goal_max_radius: float = GOAL_MAX_RADIUS, push_min_distance: float = PUSH_MIN_DISTANCE,
+        push_max_distance: float = PUSH_MAX_DISTANCE, line_clearance: float = LINE_CLEARANCE,
+        out_of_reach_radius: float = OUT_OF_REACH_RADIUS, horizon: int = MAX_EPISODE_STEPS,
+        init_qpos_noise: float = INIT_QPOS_NOISE, init_qvel_noise: float = INIT_QVEL_NOISE,
+        render_mode: str | None = None, width: int = 480, height: int = 480,
         camera_name: str = "top",
-    ):
-        if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+    ):  # fmt: skip
+        contact.check_reward_type(reward_type)
         if not 0 < success_radius < push_min_distance:
             # a puck starting inside the success disc would be an episode solved at reset
             raise ValueError("need 0 < success_radius < push_min_distance")
@@ -135,12 +123,10 @@ class PusherPushEnv(Arm2LinkEnv):
             and 0 <= line_clearance < min(puck_min_radius, goal_min_radius)
         ):
             raise ValueError("inconsistent layout: check the radii, distances and clearance")
-        if horizon < 1:
-            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        contact.check_horizon(horizon)
         path = resolve_model(model_path, "pusher_push.xml")
-        self.reward_type = reward_type
-        self.terminate_on_success = bool(terminate_on_success)
-        self.success_radius = float(success_radius)
+        noise = (init_qpos_noise, init_qvel_noise)
+        self._store_settings(reward_type, terminate_on_success, success_radius, noise)
         self.dist_weight, self.near_weight = float(dist_weight), float(near_weight)
         self.ctrl_cost_weight = float(ctrl_cost_weight)
         self.puck_radii = (float(puck_min_radius), float(puck_max_radius))
@@ -149,46 +135,22 @@ class PusherPushEnv(Arm2LinkEnv):
         self.line_clearance = float(line_clearance)
         self.out_of_reach_radius = float(out_of_reach_radius)
         self.horizon = int(horizon)
-        self.init_qpos_noise, self.init_qvel_noise = float(init_qpos_noise), float(init_qvel_noise)
         render = {"render_mode": render_mode, "width": width, "height": height}
-        self._init_mujoco(path, FRAME_SKIP, _observation_space(), camera_name=camera_name, **render)
-        self._init_task(path)
+        self._open(path, FRAME_SKIP, _observation_space(), camera_name, **render)
         self.t = 0  # control steps since reset; read only by the out-of-reach penalty
 
     def _init_task(self, path: str) -> None:
-        m, obj = self.model, mujoco.mjtObj
-        joints = [mujoco.mj_name2id(m, obj.mjOBJ_JOINT, j) for j in ("puck_x", "puck_y")]
-        self._puck = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "puck")
-        goal = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "goal")
+        m, joints = self.model, self._find_puck()
+        goal = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "goal")
         if min(*joints, self._puck, goal) < 0 or m.body_mocapid[goal] < 0:
             raise ValueError(f"{path} is not a pusher_push model (needs puck_x/y slides, a goal)")
         if not np.array_equal(m.jnt_axis[joints], np.eye(3)[:2]):
             # the observation reads the slides' velocities as the puck's world-frame velocity
             raise ValueError(f"{path}: the puck's slides must be along world x and y")
-        self._puck_qpos = [int(m.jnt_qposadr[j]) for j in joints]
-        self._puck_dof = [int(m.jnt_dofadr[j]) for j in joints]
+        self._keep_puck(joints)
         self._mocap = int(m.body_mocapid[goal])
-        zone = mujoco.mj_name2id(m, obj.mjOBJ_GEOM, "success_zone")
-        if zone >= 0:
-            m.geom_size[zone, 0] = self.success_radius
 
-    # ---- physics queries -------------------------------------------------------------------
-    def puck(self) -> np.ndarray:
-        return self.data.xpos[self._puck, :2].copy()
-
-    def puck_velocity(self) -> np.ndarray:
-        return self.data.qvel[self._puck_dof].copy()
-
-    def goal(self) -> np.ndarray:
-        return self.data.mocap_pos[self._mocap, :2].copy()
-
-    def distance(self) -> float:
-        """Puck-goal distance: the graded metric."""
-        return float(np.linalg.norm(self.puck() - self.goal()))
-
-    def tip_to_puck(self) -> float:
-        return float(np.linalg.norm(self.puck() - self.fingertip()))
-
+    # physics queries (puck, puck_velocity, goal, distance, tip_to_puck): ContactEnv's
     # ---- task ------------------------------------------------------------------------------
     def _annulus(self, radii: tuple[float, float]) -> np.ndarray:
         # uniform over the annulus' area: r = sqrt(U(r_min^2, r_max^2))
@@ -212,60 +174,21 @@ class PusherPushEnv(Arm2LinkEnv):
     def reset_model(self) -> np.ndarray:
         puck, goal = self._layout()
         self.data.mocap_pos[self._mocap, :2] = goal
-        rng, n_arm = self.np_random, len(self._arm_qpos)
-        qpos, qvel = self.init_qpos.copy(), self.init_qvel.copy()
-        qpos[self._arm_qpos] += rng.uniform(-self.init_qpos_noise, self.init_qpos_noise, n_arm)
-        qvel[self._arm_dof] += rng.uniform(-self.init_qvel_noise, self.init_qvel_noise, n_arm)
-        # slide coordinates are offsets from the puck body's position in the model
-        qpos[self._puck_qpos] = puck - self.model.body_pos[self._puck, :2]
-        qvel[self._puck_dof] = 0.0
-        self.set_state(qpos, qvel)
-        self.t = 0
-        return self._get_obs()
+        qpos, qvel = contact.noisy_arm_state(self)
+        return self._start(qpos, qvel, puck)
 
     def _get_obs(self) -> np.ndarray:
-        q, tip, puck, goal = self.arm_q(), self.fingertip(), self.puck(), self.goal()
-        parts = [np.cos(q), np.sin(q), self.arm_qvel(), tip, puck, self.puck_velocity(), goal]
-        return np.concatenate(parts + [puck - tip, goal - puck]).astype(np.float32)
+        return np.concatenate(self._puck_obs_parts()).astype(np.float32)
 
     def _metrics(self) -> dict:
         d, near = self.distance(), self.tip_to_puck()
-        return {
-            "distance": d,
-            "is_success": d < self.success_radius,
-            "tip_to_puck": near,
-            # fixed weights, not the reward's: an intervener's signal should not move with them
-            "progress_cost": d + NEAR_WEIGHT / DIST_WEIGHT * near,
-        }
-
-    def _get_reset_info(self) -> dict:
-        return self._metrics()
+        # fixed weights, not the reward's: an intervener's signal should not move with them
+        progress = d + NEAR_WEIGHT / DIST_WEIGHT * near
+        return contact.contact_metrics(d, self.success_radius, {"tip_to_puck": near}, progress)
 
     def step(self, action):
-        a = self.check_action(action)
-        self.do_simulation(a, self.frame_skip)
-        self.t += 1
-        info = self._metrics()
-        success = info["is_success"]
-        out = not success and float(np.linalg.norm(self.puck())) > self.out_of_reach_radius
-        reward_dist = -self.dist_weight * info["distance"]
-        reward_near = -self.near_weight * info["tip_to_puck"]
-        reward_ctrl = -self.ctrl_cost_weight * float(a @ a)
-        dense = reward_dist + reward_near + reward_ctrl
-        if self.reward_type == "dense":
-            # the return of staying stuck until the time limit: see the module docstring
-            remaining = max(self.horizon - self.t, 0)
-            terms = {
-                "reward_dist": reward_dist,
-                "reward_near": reward_near,
-                "reward_ctrl": reward_ctrl,
-                "reward_out_of_reach": remaining * (reward_dist + reward_near) if out else 0.0,
-            }
-        else:
-            terms = {"reward_success": float(success), "reward_out_of_reach": 0.0}
-        info |= terms | {"dense_reward": dense, "out_of_reach": out}
-        terminated = out or (self.terminate_on_success and success)
-        return self._get_obs(), float(sum(terms.values())), terminated, False, info
+        # the out-of-reach penalty is the return of staying stuck: see the module docstring
+        return self._puck_step(action, (self.dist_weight, self.near_weight, self.ctrl_cost_weight))
 
 
 # Samples-to-threshold line: eval mean final puck-goal distance below the success radius, which

@@ -57,19 +57,12 @@ class PusherReachEnv(Arm2LinkEnv):
     """The pusher_reach task. Every setting is a keyword argument."""
 
     def __init__(
-        self,
-        model_path: str | os.PathLike | None = None,
-        success_radius: float = SUCCESS_RADIUS,
-        ctrl_cost_weight: float = CTRL_COST_WEIGHT,
-        target_min_radius: float = TARGET_MIN_RADIUS,
-        target_max_radius: float = TARGET_MAX_RADIUS,
-        init_qpos_noise: float = 0.1,
-        init_qvel_noise: float = 0.005,
-        render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
-        camera_name: str = "top",
-    ):
+        self, model_path: str | os.PathLike | None = None, success_radius: float = SUCCESS_RADIUS,
+        ctrl_cost_weight: float = CTRL_COST_WEIGHT, target_min_radius: float = TARGET_MIN_RADIUS,
+        target_max_radius: float = TARGET_MAX_RADIUS, init_qpos_noise: float = 0.1,
+        init_qvel_noise: float = 0.005, render_mode: str | None = None, width: int = 480,
+        height: int = 480, camera_name: str = "top",
+    ):  # fmt: skip
         if success_radius <= 0:
             raise ValueError(f"success_radius must be > 0, got {success_radius}")
         if not 0 <= target_min_radius < target_max_radius <= REACH:

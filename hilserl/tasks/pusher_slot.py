@@ -49,9 +49,9 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from hilserl.tasks.arm2link import LINK1, LINK2, REACH, Arm2LinkEnv, resolve_model
-from hilserl.tasks.pusher_push import RECOMMENDED
-from hilserl.tasks.spec import Budgets, TaskSpec
+from hilserl.tasks import contact
+from hilserl.tasks.arm2link import LINK1, LINK2, REACH, resolve_model
+from hilserl.tasks.contact import ContactEnv
 
 ENV_ID = "hilserl/PusherSlot-v0"
 TIMESTEP = 0.005  # from the MJCF, as pusher_push: the contact's solref needs 2 steps
@@ -60,7 +60,6 @@ FRAME_SKIP = 4  # 0.02 s control period, as every arm task
 # took 133)
 MAX_EPISODE_STEPS = 150
 SUCCESS_RADIUS = 0.05  # pusher_push's
-REWARD_TYPES = ("dense", "sparse")
 DIST_WEIGHT, NEAR_WEIGHT, CTRL_COST_WEIGHT = 1.0, 0.5, 0.1  # Gymnasium Pusher's weights
 PUCK_RADIUS, FINGERTIP_RADIUS = 0.02, 0.01  # from the MJCF; tests check them
 SLOT_WIDTH = 0.08  # from the MJCF (the segments' placement): the puck's diameter + 2 cm a side
@@ -105,75 +104,41 @@ def _observation_space() -> spaces.Box:
     return spaces.Box(low=low, high=-low, dtype=np.float32)
 
 
-class PusherSlotEnv(Arm2LinkEnv):
+class PusherSlotEnv(ContactEnv):
     """The pusher_slot task. Every setting is a keyword argument; ``horizon`` is the episode
     length the out-of-reach penalty counts down from (keep it equal to ``max_episode_steps``)."""
 
     def __init__(
-        self,
-        model_path: str | os.PathLike | None = None,
-        reward_type: str = "dense",
-        terminate_on_success: bool = False,
-        success_radius: float = SUCCESS_RADIUS,
-        out_of_reach_radius: float = OUT_OF_REACH_RADIUS,
-        horizon: int = MAX_EPISODE_STEPS,
+        self, model_path: str | os.PathLike | None = None, reward_type: str = "dense",
+        terminate_on_success: bool = False, success_radius: float = SUCCESS_RADIUS,
+        out_of_reach_radius: float = OUT_OF_REACH_RADIUS, horizon: int = MAX_EPISODE_STEPS,
         init_qpos_noise: float = INIT_QPOS_NOISE,
-        init_qvel_noise: float = INIT_QVEL_NOISE,
-        render_mode: str | None = None,
-        width: int = 480,
-        height: int = 480,
-        camera_name: str = "top",
-    ):
-        if reward_type not in REWARD_TYPES:
-            raise ValueError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        init_qvel_noise: float = INIT_QVEL_NOISE, render_mode: str | None = None, width: int = 480,
+        height: int = 480, camera_name: str = "top",
+    ):  # fmt: skip
+        contact.check_reward_type(reward_type)
         if not 0 < success_radius <= 0.05:
             # larger, and a puck still in the slot could count as a success
             raise ValueError("need 0 < success_radius <= 0.05")
-        if horizon < 1:
-            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        contact.check_horizon(horizon)
+        self.out_of_reach_radius, self.horizon = float(out_of_reach_radius), int(horizon)
         path = resolve_model(model_path, "pusher_slot.xml")
-        self.reward_type = reward_type
-        self.terminate_on_success = bool(terminate_on_success)
-        self.success_radius = float(success_radius)
-        self.out_of_reach_radius = float(out_of_reach_radius)
-        self.horizon = int(horizon)
-        self.init_qpos_noise, self.init_qvel_noise = float(init_qpos_noise), float(init_qvel_noise)
+        noise = (init_qpos_noise, init_qvel_noise)
+        self._store_settings(reward_type, terminate_on_success, success_radius, noise)
         render = {"render_mode": render_mode, "width": width, "height": height}
-        self._init_mujoco(path, FRAME_SKIP, _observation_space(), camera_name=camera_name, **render)
-        self._init_task(path)
+        self._open(path, FRAME_SKIP, _observation_space(), camera_name, **render)
         self.t = 0  # control steps since reset; read only by the out-of-reach penalty
 
     def _init_task(self, path: str) -> None:
-        m, obj = self.model, mujoco.mjtObj
-        joints = [mujoco.mj_name2id(m, obj.mjOBJ_JOINT, j) for j in ("puck_x", "puck_y")]
-        self._puck = mujoco.mj_name2id(m, obj.mjOBJ_BODY, "puck")
+        m, obj, joints = self.model, mujoco.mjtObj, self._find_puck()
         bodies = [mujoco.mj_name2id(m, obj.mjOBJ_BODY, b) for b in ("goal", "wall_in", "wall_out")]
         if min(*joints, self._puck, *bodies) < 0 or min(m.body_mocapid[bodies]) < 0:
             raise ValueError(f"{path} is not a pusher_slot model (needs a puck, goal and wall)")
-        self._puck_qpos = [int(m.jnt_qposadr[j]) for j in joints]
-        self._puck_dof = [int(m.jnt_dofadr[j]) for j in joints]
+        self._keep_puck(joints)
         self._mocap, self._wall_in, self._wall_out = (int(m.body_mocapid[b]) for b in bodies)
-        zone = mujoco.mj_name2id(m, obj.mjOBJ_GEOM, "success_zone")
-        if zone >= 0:
-            m.geom_size[zone, 0] = self.success_radius
         self.slot_centre, self.normal = np.array([SLOT_MIN_RADIUS, 0.0]), np.array([0.0, 1.0])
 
-    # ---- physics queries -------------------------------------------------------------------
-    def puck(self) -> np.ndarray:
-        return self.data.xpos[self._puck, :2].copy()
-
-    def puck_velocity(self) -> np.ndarray:
-        return self.data.qvel[self._puck_dof].copy()
-
-    def goal(self) -> np.ndarray:
-        return self.data.mocap_pos[self._mocap, :2].copy()
-
-    def distance(self) -> float:
-        return float(np.linalg.norm(self.puck() - self.goal()))
-
-    def tip_to_puck(self) -> float:
-        return float(np.linalg.norm(self.puck() - self.fingertip()))
-
+    # ---- physics queries (and ContactEnv's puck, puck_velocity, goal, distance, tip_to_puck) --
     def across(self, p: np.ndarray) -> float:
         """Signed distance of point ``p`` from the wall's centre line (negative: puck side)."""
         return float((np.asarray(p) - self.slot_centre) @ self.normal)
@@ -228,101 +193,40 @@ class PusherSlotEnv(Arm2LinkEnv):
         self.slot_centre, self.normal = centre.copy(), normal.copy()
 
     def reset_model(self) -> np.ndarray:
-        rng, n_arm = self.np_random, len(self._arm_qpos)
-        qpos, qvel = self.init_qpos.copy(), self.init_qvel.copy()
-        qpos[self._arm_qpos] += rng.uniform(-self.init_qpos_noise, self.init_qpos_noise, n_arm)
-        qvel[self._arm_dof] += rng.uniform(-self.init_qvel_noise, self.init_qvel_noise, n_arm)
+        qpos, qvel = contact.noisy_arm_state(self)
         q0, q1 = qpos[self._arm_qpos]
         tip = np.array([LINK1 * np.cos(q0) + LINK2 * np.cos(q0 + q1),
                         LINK1 * np.sin(q0) + LINK2 * np.sin(q0 + q1)])  # fmt: skip
         centre, normal, puck, goal = self._layout(tip)
         self._place_wall(centre, normal)
         self.data.mocap_pos[self._mocap, :2] = goal
-        qpos[self._puck_qpos] = puck - self.model.body_pos[self._puck, :2]
-        qvel[self._puck_dof] = 0.0
-        self.set_state(qpos, qvel)
-        self.t = 0
-        return self._get_obs()
+        return self._start(qpos, qvel, puck)
 
     def _get_obs(self) -> np.ndarray:
-        q, tip, puck, goal = self.arm_q(), self.fingertip(), self.puck(), self.goal()
-        parts = [np.cos(q), np.sin(q), self.arm_qvel(), tip, puck, self.puck_velocity(), goal]
-        parts += [puck - tip, goal - puck, self.slot_centre, self.normal]
+        parts = self._puck_obs_parts() + [self.slot_centre, self.normal]
         return np.concatenate(parts).astype(np.float32)
 
     def _metrics(self) -> dict:
         d, near, path = self.distance(), self.tip_to_puck(), self.path_distance()
-        return {
-            "distance": d,
-            "is_success": d < self.success_radius,
-            "tip_to_puck": near,
-            "path_distance": path,
-            # fixed weights, not the reward's: an intervener's signal should not move with them
-            "progress_cost": path + NEAR_WEIGHT / DIST_WEIGHT * near,
-        }
-
-    def _get_reset_info(self) -> dict:
-        return self._metrics()
+        # fixed weights, not the reward's: an intervener's signal should not move with them
+        progress = path + NEAR_WEIGHT / DIST_WEIGHT * near
+        middle = {"tip_to_puck": near, "path_distance": path}
+        return contact.contact_metrics(d, self.success_radius, middle, progress)
 
     def step(self, action):
-        a = self.check_action(action)
-        self.do_simulation(a, self.frame_skip)
-        self.t += 1
-        info = self._metrics()
-        success = info["is_success"]
-        out = not success and float(np.linalg.norm(self.puck())) > self.out_of_reach_radius
-        reward_dist = -DIST_WEIGHT * info["distance"]
-        reward_near = -NEAR_WEIGHT * info["tip_to_puck"]
-        reward_ctrl = -CTRL_COST_WEIGHT * float(a @ a)
-        dense = reward_dist + reward_near + reward_ctrl
-        if self.reward_type == "dense":
-            remaining = max(self.horizon - self.t, 0)  # the return of staying stuck till the end
-            terms = {
-                "reward_dist": reward_dist,
-                "reward_near": reward_near,
-                "reward_ctrl": reward_ctrl,
-                "reward_out_of_reach": remaining * (reward_dist + reward_near) if out else 0.0,
-            }
-        else:
-            terms = {"reward_success": float(success), "reward_out_of_reach": 0.0}
-        info |= terms | {"dense_reward": dense, "out_of_reach": out}
-        terminated = out or (self.terminate_on_success and success)
-        return self._get_obs(), float(sum(terms.values())), terminated, False, info
+        return self._puck_step(action, (DIST_WEIGHT, NEAR_WEIGHT, CTRL_COST_WEIGHT))
 
 
 THRESHOLD = SUCCESS_RADIUS  # samples-to-threshold: eval mean final distance below the radius
-SPEC = TaskSpec(
-    name="pusher_slot",
-    env_id=ENV_ID,
-    entry_point="hilserl.tasks.pusher_slot:PusherSlotEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-    expert="scripted_expert.pusher_slot:SlotExpert",
-    threshold=THRESHOLD,
-    success_radius=SUCCESS_RADIUS,
-    metric="distance",
-    progress="progress_cost",  # the path left: the straight distance falls into the wall too
-    obs_scale=OBS_SCALE,
-    kwargs={"reward_type": "dense"},
-    budgets=Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000),
-    # `python -m hilserl.tasks.calibration pusher_slot --bc` (hilserl.tasks.calibration.measure
-    # with its defaults): expert and uniform random on 400 fresh layouts each (seeds 6,000,000+,
-    # 6,500,000+), the clone of 60 expert episodes the mean of training seeds 0-2 (0.15, 0.11,
-    # 0.08) on 100 layouts (4,000,000+); the expert's median time to success is 93 steps.
-    # Measured with mujoco 4.0.1 and torch 2.13 (CPU, one thread) before any online run.
-    calibration={
-        "expert_success": 1.0,
-        "expert_final": 0.00323,
-        "random_success": 0.0025,
-        "random_final": 0.1913,
-        "bc60_success": 0.1133,
-    },  # fmt: skip
-    recommended=RECOMMENDED,
-    default_preset="recommended",
-    rewards={
-        "dense": {"reward_type": "dense", "terminate_on_success": False},
-        "sparse": {"reward_type": "sparse", "terminate_on_success": True},
-    },
-    success_termination="terminate_on_success",
+# progress: the path left (the straight distance falls into the wall too). Calibration: `python
+# -m hilserl.tasks.calibration pusher_slot --bc` (hilserl.tasks.calibration.measure with its
+# defaults): expert and uniform random on 400 fresh layouts each (seeds 6,000,000+, 6,500,000+),
+# the clone of 60 expert episodes the mean of training seeds 0-2 (0.15, 0.11, 0.08) on 100
+# layouts (4,000,000+); the expert's median time to success is 93 steps. Measured with mujoco
+# 4.0.1 and torch 2.13 (CPU, one thread) before any online run.
+SPEC = contact.contact_spec(
+    PusherSlotEnv, "scripted_expert.pusher_slot:SlotExpert", tags=("hard", "dense", "contact"),
     description="push a puck through a slot in a wall onto a goal behind it; dense reward",
-    tags=("hard", "dense", "contact"),
-)
+    calibration={"expert_success": 1.0, "expert_final": 0.00323, "random_success": 0.0025,
+                 "random_final": 0.1913, "bc60_success": 0.1133},
+)  # fmt: skip

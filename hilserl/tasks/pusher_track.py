@@ -31,10 +31,10 @@ import os
 import numpy as np
 from gymnasium import spaces
 
+from hilserl.tasks.contact import contact_spec
 from hilserl.tasks.pusher_push import OBS_SCALE as PUSH_OBS_SCALE
-from hilserl.tasks.pusher_push import RECOMMENDED, PusherPushEnv
+from hilserl.tasks.pusher_push import PusherPushEnv
 from hilserl.tasks.pusher_push import _observation_space as _push_observation_space
-from hilserl.tasks.spec import Budgets, TaskSpec
 
 __all__ = ["ENV_ID", "SPEC", "PusherTrackEnv"]
 
@@ -58,13 +58,9 @@ class PusherTrackEnv(PusherPushEnv):
     keyword arguments are ``PusherPushEnv``'s, and ``omega_min`` / ``omega_max`` (rad/s)."""
 
     def __init__(
-        self,
-        model_path: str | os.PathLike | None = None,
-        omega_min: float = OMEGA_MIN,
-        omega_max: float = OMEGA_MAX,
-        horizon: int = MAX_EPISODE_STEPS,
-        **kwargs,
-    ):
+        self, model_path: str | os.PathLike | None = None, omega_min: float = OMEGA_MIN,
+        omega_max: float = OMEGA_MAX, horizon: int = MAX_EPISODE_STEPS, **kwargs,
+    ):  # fmt: skip
         if not 0 <= omega_min <= omega_max:
             raise ValueError("need 0 <= omega_min <= omega_max")
         if model_path is None:
@@ -107,38 +103,15 @@ class PusherTrackEnv(PusherPushEnv):
 
 
 THRESHOLD = SUCCESS_RADIUS  # samples-to-threshold: eval mean final distance below the radius
-SPEC = TaskSpec(
-    name="pusher_track",
-    env_id=ENV_ID,
-    entry_point="hilserl.tasks.pusher_track:PusherTrackEnv",
-    max_episode_steps=MAX_EPISODE_STEPS,
-    expert="scripted_expert.pusher_track:TrackExpert",
-    threshold=THRESHOLD,
-    success_radius=SUCCESS_RADIUS,
-    metric="distance",
-    progress="progress_cost",  # push's
-    obs_scale=OBS_SCALE,
-    kwargs={"reward_type": "dense"},
-    budgets=Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000),
-    # `python -m hilserl.tasks.calibration pusher_track --bc` (hilserl.tasks.calibration.measure
-    # with its defaults): expert and uniform random on 400 fresh layouts each (seeds 6,000,000+,
-    # 6,500,000+), the clone of 60 expert episodes the mean of training seeds 0-2 (0.10, 0.15,
-    # 0.11) on 100 layouts (4,000,000+); the expert's median time to success is 54 steps.
-    # Measured with mujoco 4.0.1 and torch 2.13 (CPU, one thread) before any online run.
-    calibration={
-        "expert_success": 0.9925,
-        "expert_final": 0.01257,
-        "random_success": 0.0075,
-        "random_final": 0.2216,
-        "bc60_success": 0.12,
-    },  # fmt: skip
-    recommended=RECOMMENDED,
-    default_preset="recommended",
-    rewards={
-        "dense": {"reward_type": "dense", "terminate_on_success": False},
-        "sparse": {"reward_type": "sparse", "terminate_on_success": True},
-    },
-    success_termination="terminate_on_success",
+# progress: push's. Calibration: `python -m hilserl.tasks.calibration pusher_track --bc`
+# (hilserl.tasks.calibration.measure with its defaults): expert and uniform random on 400 fresh
+# layouts each (seeds 6,000,000+, 6,500,000+), the clone of 60 expert episodes the mean of
+# training seeds 0-2 (0.10, 0.15, 0.11) on 100 layouts (4,000,000+); the expert's median time to
+# success is 54 steps. Measured with mujoco 4.0.1 and torch 2.13 (CPU, one thread) before any
+# online run.
+SPEC = contact_spec(
+    PusherTrackEnv, "scripted_expert.pusher_track:TrackExpert", tags=("hard", "dense", "contact"),
+    calibration={"expert_success": 0.9925, "expert_final": 0.01257, "random_success": 0.0075,
+                 "random_final": 0.2216, "bc60_success": 0.12},
     description="push a puck onto a goal that circles the shoulder, and keep it there; dense",
-    tags=("hard", "dense", "contact"),
-)
+)  # fmt: skip
