@@ -7,31 +7,20 @@ Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration'
 
 from __future__ import annotations
 
-import warnings
-
 import mujoco
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-from gymnasium.wrappers import TimeLimit
 
 from hilserl.tasks import calibration
 from hilserl.tasks import pusher_dial as pd
 from hilserl.tasks.arm2link import REACH
 from hilserl.tasks.pusher_dial import SPEC, PusherDialEnv
 from scripted_expert.pusher_dial import CONTACT, DialExpert
-
-PIN_SEEDS = range(7_000_000, 7_000_050)
-RANDOM_SEEDS = range(7_100_000, 7_100_100)
-BENIGN = ("Box observation space m", "different from the unwrapped version")
+from tests import taskchecks as tc
 
 
 def random_actions(seed: int, n: int = pd.MAX_EPISODE_STEPS) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-1, 1, (n, 2))
-
-
-def geom(env, name: str) -> int:
-    return mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_GEOM, name)
 
 
 def contacts(env) -> set[tuple[int, int]]:
@@ -39,20 +28,10 @@ def contacts(env) -> set[tuple[int, int]]:
     return {(c.geom1, c.geom2) for c in d.contact[: d.ncon]}
 
 
-def success_rate(policy, seeds) -> float:
-    return float(calibration.rollout(SPEC, policy, seeds)["success"].mean())
-
-
 # ---- the gymnasium contract ------------------------------------------------------------------
 @pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
 def test_check_env_is_clean(wrapped):
-    env = SPEC.make_env(render_mode="rgb_array", width=64, height=64)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env if wrapped else env.unwrapped)
-    assert isinstance(env, TimeLimit) and env.spec.max_episode_steps == pd.MAX_EPISODE_STEPS
-    unexpected = [str(w.message) for w in caught if not any(b in str(w.message) for b in BENIGN)]
-    assert not unexpected
+    tc.check_env_clean(SPEC, wrapped, pd.MAX_EPISODE_STEPS)
 
 
 def test_observation_layout_matches_the_physics():
@@ -151,10 +130,10 @@ def test_model_constants_and_a_sane_dial():
     m = env.model
     assert m.opt.timestep == pd.TIMESTEP and env.frame_skip == pd.FRAME_SKIP
     assert env.dt == pytest.approx(0.02) and m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
-    bar = geom(env, "bar")
+    bar = tc.geom(env, "bar")
     assert m.geom_size[bar, 0] == pd.BAR_RADIUS
     assert m.geom_size[bar, 1] == pytest.approx(pd.BAR_LENGTH / 2)  # capsule half-length
-    assert m.geom_size[geom(env, "fingertip"), 0] == pd.FINGERTIP_RADIUS
+    assert m.geom_size[tc.geom(env, "fingertip"), 0] == pd.FINGERTIP_RADIUS
     assert m.body_mass[env._dial] == pytest.approx(0.03)
     dof = env._dial_dof
     assert (m.dof_armature[dof], m.dof_damping[dof], m.dof_frictionloss[dof]) == (0, 0.001, 0.0023)
@@ -173,11 +152,11 @@ def test_only_the_fingertip_bar_pair_can_touch_and_links_pass_over():
     assert not (m.geom_contype.any() or m.geom_conaffinity.any())  # no automatic contacts
     assert m.npair == 1
     pair = (int(m.pair_geom1[0]), int(m.pair_geom2[0]))
-    assert pair == (geom(env, "fingertip"), geom(env, "bar"))
+    assert pair == (tc.geom(env, "fingertip"), tc.geom(env, "bar"))
     env.reset(seed=0)
-    bar_top = env.data.geom_xpos[geom(env, "bar"), 2] + pd.BAR_RADIUS
+    bar_top = env.data.geom_xpos[tc.geom(env, "bar"), 2] + pd.BAR_RADIUS
     for link in ("link0", "link1"):
-        g = geom(env, link)
+        g = tc.geom(env, link)
         assert env.data.geom_xpos[g, 2] - m.geom_size[g, 0] > bar_top  # one layer above
     assert env.fingertip_height() == pytest.approx(env.data.xpos[env._dial, 2])
     for seed in range(8):  # random play touches nothing but the bar
@@ -205,59 +184,29 @@ def test_a_released_dial_coasts_as_the_model_comment_says(speed, coast):
 
 
 def _expert_substeps(seeds):
-    """Per episode under the expert, one physics step at a time: the deepest penetration, how far
-    the dial turned before its first contact, and every contact pair seen."""
-    env, expert = PusherDialEnv(), DialExpert()
-    m, d = env.model, env.data
-    pen, early, pairs = [], [], set()
-    for seed in seeds:
-        obs, _ = env.reset(seed=seed)
-        start, touched, deepest, moved = env.angle(), False, 0.0, 0.0
-        for _ in range(pd.MAX_EPISODE_STEPS):
-            d.ctrl[:] = expert.act(obs)
-            for _ in range(env.frame_skip):
-                mujoco.mj_step(m, d)
-                for c in d.contact[: d.ncon]:
-                    pairs.add((c.geom1, c.geom2))
-                    deepest, touched = max(deepest, -c.dist), True
-                if not touched:
-                    moved = max(moved, abs(float(d.qpos[env._dial_qpos]) - start))
-            mujoco.mj_kinematics(m, d)
-            obs = env._get_obs()
-        pen.append(deepest)
-        early.append(moved)
-    return np.array(pen), np.array(early), pairs
+    """Per episode under the expert, one physics step at a time: penetration, the object's travel
+    before its first contact, and the contact pairs."""
+    return tc.expert_substeps(
+        PusherDialEnv(), DialExpert(), seeds, pd.MAX_EPISODE_STEPS, lambda e: [e.angle()]
+    )
 
 
 def test_under_the_expert_contact_is_shallow_and_the_dial_waits_for_it():
     pen, early, pairs = _expert_substeps(range(100, 130))
     env = PusherDialEnv()
-    assert pairs == {(geom(env, "fingertip"), geom(env, "bar"))}
+    assert pairs == {(tc.geom(env, "fingertip"), tc.geom(env, "bar"))}
     assert pen.max() <= 0.0015  # measured: 1.1 mm worst on 400 seeds (6,000,000+)
     assert (pen > 0).all()  # every episode turned the dial by pushing it
     assert early.max() == 0.0  # Euler: no force without a listed contact
 
 
 def test_progress_cost_falls_through_the_approach_while_distance_is_flat():
-    env, expert = PusherDialEnv(), DialExpert()
-    for seed in range(40, 46):
-        obs, first = env.reset(seed=seed)
-        last, flat = first, 0
-        while True:
-            obs, _, _, _, info = env.step(expert.act(obs))
-            if info["distance"] != first["distance"]:
-                break
-            last, flat = info, flat + 1
-        assert flat >= 5 and last["progress_cost"] < first["progress_cost"] - 0.02
+    tc.assert_progress_falls_while_distance_is_flat(PusherDialEnv(), DialExpert(), range(40, 46))
 
 
 # ---- the expert, and failures that must not count ------------------------------------------
 def test_expert_is_stateless_batched_and_in_the_box():
-    env, expert = PusherDialEnv(), DialExpert()
-    obs = np.stack([env.reset(seed=s)[0] for s in range(16)])
-    a = expert.act(obs)
-    assert a.shape == (16, 2) and a.dtype == np.float32 and (np.abs(a) <= 1).all()
-    np.testing.assert_array_equal(a[5], expert.act(obs[5]))
+    tc.assert_expert_stateless(PusherDialEnv(), DialExpert())
 
 
 def test_holding_still_or_turning_the_wrong_way_never_succeeds():
@@ -275,23 +224,14 @@ def test_holding_still_or_turning_the_wrong_way_never_succeeds():
 
 
 def test_expert_succeeds_and_random_does_not_on_fresh_seeds():
-    # fast versions of the calibration's pins (400 seeds there)
-    assert success_rate(calibration.expert_policy(SPEC), PIN_SEEDS) >= 0.98
-    assert success_rate(calibration.random_policy(2), RANDOM_SEEDS) <= 0.05
+    tc.assert_pins(SPEC)
 
 
 def test_spec_is_tagged_and_calibrated():
-    assert SPEC.tags == ("medium", "dense", "contact") and SPEC.env_id == "hilserl/PusherDial-v0"
-    keys = ("expert_success", "random_success", "bc60_success", "random_final", "expert_final")
-    assert all(k in SPEC.calibration for k in keys)
-    assert all(calibration.within_bounds(SPEC.calibration).values())
-    assert SPEC.calibration["expert_final"] < SPEC.threshold < SPEC.calibration["random_final"]
+    tc.assert_tagged_and_calibrated(SPEC, ("medium", "dense", "contact"), "hilserl/PusherDial-v0")
     assert CONTACT == pd.BAR_RADIUS + pd.FINGERTIP_RADIUS
 
 
 @pytest.mark.slow
 def test_calibration_meets_the_bounds_and_matches_the_spec():
-    fig = calibration.measure(SPEC, 400, bc=True)
-    assert all(calibration.within_bounds(fig).values()), fig
-    for key, value in SPEC.calibration.items():
-        assert fig[key] == pytest.approx(value, abs=1e-4), key
+    tc.assert_calibration_matches(SPEC)

@@ -8,13 +8,9 @@ Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration'
 
 from __future__ import annotations
 
-import warnings
-
 import mujoco
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-from gymnasium.wrappers import TimeLimit
 
 from hilserl.tasks import calibration
 from hilserl.tasks import pusher_precise as pr
@@ -22,29 +18,12 @@ from hilserl.tasks.arm2link import asset_path
 from hilserl.tasks.pusher_precise import SPEC, PusherPreciseEnv
 from hilserl.tasks.pusher_push import MAX_EPISODE_STEPS, PusherPushEnv
 from scripted_expert.pusher_precise import PreciseExpert
-
-PIN_SEEDS = range(7_000_000, 7_000_050)
-RANDOM_SEEDS = range(7_100_000, 7_100_100)
-BENIGN = ("Box observation space m", "different from the unwrapped version")
-
-
-def geom(env, name: str) -> int:
-    return mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_GEOM, name)
-
-
-def success_rate(policy, seeds) -> float:
-    return float(calibration.rollout(SPEC, policy, seeds)["success"].mean())
+from tests import taskchecks as tc
 
 
 @pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
 def test_check_env_is_clean(wrapped):
-    env = SPEC.make_env(render_mode="rgb_array", width=64, height=64)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env if wrapped else env.unwrapped)
-    assert isinstance(env, TimeLimit) and env.spec.max_episode_steps == MAX_EPISODE_STEPS
-    unexpected = [str(w.message) for w in caught if not any(b in str(w.message) for b in BENIGN)]
-    assert not unexpected
+    tc.check_env_clean(SPEC, wrapped, pr.MAX_EPISODE_STEPS)
 
 
 def test_the_model_is_pushs_but_for_the_integrator():
@@ -56,7 +35,7 @@ def test_the_model_is_pushs_but_for_the_integrator():
                  "geom_size", "geom_friction", "pair_solref", "pair_geom1", "pair_geom2",
                  "actuator_gear", "jnt_range"):  # fmt: skip
         if name == "geom_size":  # the success disc is drawn at each env's radius
-            keep = np.arange(push.ngeom) != geom(PusherPushEnv(), "success_zone")
+            keep = np.arange(push.ngeom) != tc.geom(PusherPushEnv(), "success_zone")
             np.testing.assert_array_equal(precise.geom_size[keep], push.geom_size[keep])
             continue
         np.testing.assert_array_equal(getattr(precise, name), getattr(push, name), err_msg=name)
@@ -75,53 +54,36 @@ def test_success_needs_the_puck_within_two_centimetres():
         env.set_state(qpos, np.zeros(env.model.nv))
         _, _, _, _, info = env.step(np.zeros(2))
         assert info["is_success"] == won and info["distance"] == pytest.approx(offset, abs=1e-4)
-    assert env.model.geom_size[geom(env, "success_zone"), 0] == 0.02
+    assert env.model.geom_size[tc.geom(env, "success_zone"), 0] == 0.02
 
 
 def test_only_the_fingertip_puck_pair_can_touch():
     env = PusherPreciseEnv()
     m = env.model
     assert not (m.geom_contype.any() or m.geom_conaffinity.any()) and m.npair == 1
-    assert (int(m.pair_geom1[0]), int(m.pair_geom2[0])) == (geom(env, "fingertip"),
-                                                            geom(env, "puck"))  # fmt: skip
+    assert (int(m.pair_geom1[0]), int(m.pair_geom2[0])) == (tc.geom(env, "fingertip"),
+                                                            tc.geom(env, "puck"))  # fmt: skip
 
 
 def _expert_substeps(seeds):
-    """Per episode under the expert, one physics step at a time: the deepest penetration, how far
-    the puck moved before its first contact, and every contact pair seen."""
-    env, expert = PusherPreciseEnv(), PreciseExpert()
-    m, d = env.model, env.data
-    pen, early, pairs = [], [], set()
-    for seed in seeds:
-        obs, _ = env.reset(seed=seed)
-        start, touched, deepest, moved = env.puck(), False, 0.0, 0.0
-        for _ in range(MAX_EPISODE_STEPS):
-            d.ctrl[:] = expert.act(obs)
-            for _ in range(env.frame_skip):
-                mujoco.mj_step(m, d)
-                for c in d.contact[: d.ncon]:
-                    pairs.add((c.geom1, c.geom2))
-                    deepest, touched = max(deepest, -c.dist), True
-                if not touched:
-                    moved = max(moved, float(np.linalg.norm(d.qpos[env._puck_qpos] - start)))
-            mujoco.mj_kinematics(m, d)
-            obs = env._get_obs()
-        pen.append(deepest)
-        early.append(moved)
-    return np.array(pen), np.array(early), pairs
+    """Per episode under the expert, one physics step at a time: penetration, the object's travel
+    before its first contact, and the contact pairs."""
+    return tc.expert_substeps(
+        PusherPreciseEnv(), PreciseExpert(), seeds, pr.MAX_EPISODE_STEPS, lambda e: e.puck()
+    )
 
 
 def test_under_the_expert_contact_is_shallow_and_the_puck_waits_for_it():
     pen, early, pairs = _expert_substeps(range(100, 130))
     env = PusherPreciseEnv()
-    assert pairs == {(geom(env, "fingertip"), geom(env, "puck"))}
+    assert pairs == {(tc.geom(env, "fingertip"), tc.geom(env, "puck"))}
     assert pen.max() <= 0.0015  # measured: 1.0 mm worst on 400 seeds (6,000,000+)
     assert (pen > 0).all() and early.max() == 0.0  # Euler: no force without a listed contact
 
 
 def test_random_play_never_touches_anything_but_the_puck():
     env = PusherPreciseEnv()
-    pair = {(geom(env, "fingertip"), geom(env, "puck"))}
+    pair = {(tc.geom(env, "fingertip"), tc.geom(env, "puck"))}
     for seed in range(8):
         env.reset(seed=seed)
         for a in np.random.default_rng(seed).uniform(-1, 1, (MAX_EPISODE_STEPS, 2)):
@@ -149,25 +111,16 @@ def test_holding_still_or_stopping_short_never_succeeds():
 
 
 def test_expert_succeeds_and_random_does_not_on_fresh_seeds():
-    # fast versions of the calibration's pins (400 seeds there)
-    assert success_rate(calibration.expert_policy(SPEC), PIN_SEEDS) >= 0.98
-    assert success_rate(calibration.random_policy(2), RANDOM_SEEDS) <= 0.05
+    tc.assert_pins(SPEC)
 
 
 def test_spec_is_tagged_and_calibrated():
-    assert SPEC.tags == ("hard", "dense", "contact") and SPEC.env_id == "hilserl/PusherPrecise-v0"
-    keys = ("expert_success", "random_success", "bc60_success", "random_final", "expert_final")
-    assert all(k in SPEC.calibration for k in keys)
-    assert all(calibration.within_bounds(SPEC.calibration).values())
-    assert SPEC.calibration["expert_final"] < SPEC.threshold < SPEC.calibration["random_final"]
+    tc.assert_tagged_and_calibrated(SPEC, ("hard", "dense", "contact"), "hilserl/PusherPrecise-v0")
 
 
 @pytest.mark.slow
 def test_calibration_meets_the_bounds_and_matches_the_spec():
-    fig = calibration.measure(SPEC, 400, bc=True)
-    assert all(calibration.within_bounds(fig).values()), fig
-    for key, value in SPEC.calibration.items():
-        assert fig[key] == pytest.approx(value, abs=1e-4), key
+    tc.assert_calibration_matches(SPEC)
 
 
 @pytest.mark.parametrize("speed, glide", [(0.1, 0.0014), (0.5, 0.0157), (1.0, 0.0375)])

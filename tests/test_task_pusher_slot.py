@@ -7,23 +7,17 @@ Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration'
 
 from __future__ import annotations
 
-import warnings
-
 import mujoco
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-from gymnasium.wrappers import TimeLimit
 
 from hilserl.tasks import calibration
 from hilserl.tasks import pusher_slot as ps
 from hilserl.tasks.pusher_slot import SPEC, PusherSlotEnv
 from scripted_expert.push import PushExpert
 from scripted_expert.pusher_slot import SlotExpert
+from tests import taskchecks as tc
 
-PIN_SEEDS = range(7_000_000, 7_000_050)
-RANDOM_SEEDS = range(7_100_000, 7_100_100)
-BENIGN = ("Box observation space m", "different from the unwrapped version")
 PAIRS = [("fingertip", "puck"), ("puck", "wall_in"), ("puck", "wall_out"),
          ("fingertip", "wall_in"), ("fingertip", "wall_out")]  # fmt: skip
 
@@ -32,12 +26,8 @@ def random_actions(seed: int, n: int = ps.MAX_EPISODE_STEPS) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-1, 1, (n, 2))
 
 
-def geom(env, name: str) -> int:
-    return mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_GEOM, name)
-
-
 def pair_ids(env) -> set[tuple[int, int]]:
-    return {(geom(env, a), geom(env, b)) for a, b in PAIRS}
+    return {(tc.geom(env, a), tc.geom(env, b)) for a, b in PAIRS}
 
 
 def contacts(env) -> set[tuple[int, int]]:
@@ -53,20 +43,10 @@ def wall_frame(env, p) -> tuple[float, float]:
     return float(rel @ env.normal), float(rel @ along)
 
 
-def success_rate(policy, seeds) -> float:
-    return float(calibration.rollout(SPEC, policy, seeds)["success"].mean())
-
-
 # ---- the gymnasium contract ------------------------------------------------------------------
 @pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
 def test_check_env_is_clean(wrapped):
-    env = SPEC.make_env(render_mode="rgb_array", width=64, height=64)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env if wrapped else env.unwrapped)
-    assert isinstance(env, TimeLimit) and env.spec.max_episode_steps == ps.MAX_EPISODE_STEPS
-    unexpected = [str(w.message) for w in caught if not any(b in str(w.message) for b in BENIGN)]
-    assert not unexpected
+    tc.check_env_clean(SPEC, wrapped, ps.MAX_EPISODE_STEPS)
 
 
 def test_observation_layout_matches_the_physics():
@@ -108,7 +88,7 @@ def test_the_wall_leaves_exactly_the_slot():
     env.reset(seed=5)
     ends = []
     for name in ("wall_in", "wall_out"):
-        g = geom(env, name)
+        g = tc.geom(env, name)
         np.testing.assert_allclose(m.geom_size[g], (ps.WALL_HALF_LENGTH, 0.012, 0.01))
         centre = wall_frame(env, env.data.geom_xpos[g, :2])
         assert centre[0] == pytest.approx(0.0, abs=1e-9)  # on the wall's line
@@ -119,7 +99,7 @@ def test_the_wall_leaves_exactly_the_slot():
     # the outer segment runs past the reach; the inner one through the shoulder's riser
     slot_r = np.linalg.norm(env.slot_centre)
     assert slot_r + ends[3] > 0.21 and slot_r + ends[0] < -0.1
-    assert m.geom_size[geom(env, "riser"), 0] < ps.WALL_HALF_THICKNESS
+    assert m.geom_size[tc.geom(env, "riser"), 0] < ps.WALL_HALF_THICKNESS
 
 
 def test_bad_settings_and_actions_are_rejected():
@@ -171,7 +151,7 @@ def test_model_constants_and_a_sane_puck():
     m = env.model
     assert m.opt.timestep == ps.TIMESTEP and env.frame_skip == ps.FRAME_SKIP
     assert env.dt == pytest.approx(0.02) and m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
-    puck = geom(env, "puck")
+    puck = tc.geom(env, "puck")
     assert m.geom_size[puck, 0] == ps.PUCK_RADIUS and m.body_mass[env._puck] == 0.025
     np.testing.assert_array_equal(m.dof_armature[env._puck_dof], [0.0, 0.0])
     np.testing.assert_array_equal(m.dof_damping[env._puck_dof], [0.5, 0.5])
@@ -185,9 +165,9 @@ def test_only_the_five_pairs_can_touch_and_links_pass_over():
     assert not (m.geom_contype.any() or m.geom_conaffinity.any())  # no automatic contacts
     assert set(zip(m.pair_geom1.tolist(), m.pair_geom2.tolist(), strict=True)) == pair_ids(env)
     env.reset(seed=0)
-    top = env.data.geom_xpos[geom(env, "wall_in"), 2] + 0.01
+    top = env.data.geom_xpos[tc.geom(env, "wall_in"), 2] + 0.01
     for link in ("link0", "link1"):
-        g = geom(env, link)
+        g = tc.geom(env, link)
         assert env.data.geom_xpos[g, 2] - m.geom_size[g, 0] > top  # one layer above the wall
 
 
@@ -236,7 +216,7 @@ def test_a_full_torque_swing_meets_the_wall_and_never_tunnels(torque):
             mujoco.mj_step(m, d)
             mujoco.mj_kinematics(m, d)
             for c in d.contact[: d.ncon]:
-                if c.geom1 == geom(env, "fingertip") and c.geom2 != geom(env, "puck"):
+                if c.geom1 == tc.geom(env, "fingertip") and c.geom2 != tc.geom(env, "puck"):
                     hits, deepest = hits + 1, max(deepest, -c.dist)
             now = wall_frame(env, env.fingertip())
             if np.sign(now[0]) != np.sign(prev[0]):
@@ -247,45 +227,24 @@ def test_a_full_torque_swing_meets_the_wall_and_never_tunnels(torque):
 
 
 def _expert_substeps(seeds):
-    """Per episode under the expert, one physics step at a time: the deepest penetration, how far
-    the puck moved before its first contact, and every contact pair seen."""
-    env, expert = PusherSlotEnv(), SlotExpert()
-    m, d = env.model, env.data
-    pen, early, pairs = [], [], set()
-    for seed in seeds:
-        obs, _ = env.reset(seed=seed)
-        start, touched, deepest, moved = env.puck(), False, 0.0, 0.0
-        for _ in range(ps.MAX_EPISODE_STEPS):
-            d.ctrl[:] = expert.act(obs)
-            for _ in range(env.frame_skip):
-                mujoco.mj_step(m, d)
-                for c in d.contact[: d.ncon]:
-                    pairs.add((c.geom1, c.geom2))
-                    deepest, touched = max(deepest, -c.dist), True
-                if not touched:
-                    moved = max(moved, float(np.linalg.norm(d.qpos[env._puck_qpos] - start)))
-            mujoco.mj_kinematics(m, d)
-            obs = env._get_obs()
-        pen.append(deepest)
-        early.append(moved)
-    return np.array(pen), np.array(early), pairs
+    """Per episode under the expert, one physics step at a time: penetration, the object's travel
+    before its first contact, and the contact pairs."""
+    return tc.expert_substeps(
+        PusherSlotEnv(), SlotExpert(), seeds, ps.MAX_EPISODE_STEPS, lambda e: e.puck()
+    )
 
 
 def test_under_the_expert_contact_is_shallow_and_the_puck_waits_for_it():
     pen, early, pairs = _expert_substeps(range(100, 125))
     env = PusherSlotEnv()
-    assert (geom(env, "fingertip"), geom(env, "puck")) in pairs and pairs <= pair_ids(env)
+    assert (tc.geom(env, "fingertip"), tc.geom(env, "puck")) in pairs and pairs <= pair_ids(env)
     assert pen.max() <= 0.002  # measured: 1.4 mm worst on 400 seeds (6,000,000+)
     assert early.max() == 0.0  # Euler: no force without a listed contact
 
 
 # ---- the expert, and failures that must not count ------------------------------------------
 def test_expert_is_stateless_batched_and_in_the_box():
-    env, expert = PusherSlotEnv(), SlotExpert()
-    obs = np.stack([env.reset(seed=s)[0] for s in range(16)])
-    a = expert.act(obs)
-    assert a.shape == (16, 2) and a.dtype == np.float32 and (np.abs(a) <= 1).all()
-    np.testing.assert_array_equal(a[5], expert.act(obs[5]))
+    tc.assert_expert_stateless(PusherSlotEnv(), SlotExpert())
 
 
 def test_holding_still_or_pushing_straight_at_the_goal_never_succeeds():
@@ -298,22 +257,13 @@ def test_holding_still_or_pushing_straight_at_the_goal_never_succeeds():
 
 
 def test_expert_succeeds_and_random_does_not_on_fresh_seeds():
-    # fast versions of the calibration's pins (400 seeds there)
-    assert success_rate(calibration.expert_policy(SPEC), PIN_SEEDS) >= 0.98
-    assert success_rate(calibration.random_policy(2), RANDOM_SEEDS) <= 0.05
+    tc.assert_pins(SPEC)
 
 
 def test_spec_is_tagged_and_calibrated():
-    assert SPEC.tags == ("hard", "dense", "contact") and SPEC.env_id == "hilserl/PusherSlot-v0"
-    keys = ("expert_success", "random_success", "bc60_success", "random_final", "expert_final")
-    assert all(k in SPEC.calibration for k in keys)
-    assert all(calibration.within_bounds(SPEC.calibration).values())
-    assert SPEC.calibration["expert_final"] < SPEC.threshold < SPEC.calibration["random_final"]
+    tc.assert_tagged_and_calibrated(SPEC, ("hard", "dense", "contact"), "hilserl/PusherSlot-v0")
 
 
 @pytest.mark.slow
 def test_calibration_meets_the_bounds_and_matches_the_spec():
-    fig = calibration.measure(SPEC, 400, bc=True)
-    assert all(calibration.within_bounds(fig).values()), fig
-    for key, value in SPEC.calibration.items():
-        assert fig[key] == pytest.approx(value, abs=1e-4), key
+    tc.assert_calibration_matches(SPEC)

@@ -8,13 +8,9 @@ Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration'
 
 from __future__ import annotations
 
-import warnings
-
 import mujoco
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env
-from gymnasium.wrappers import TimeLimit
 
 from hilserl.tasks import calibration
 from hilserl.tasks import pusher_track as pt
@@ -22,29 +18,12 @@ from hilserl.tasks.pusher_push import PusherPushEnv
 from hilserl.tasks.pusher_track import SPEC, PusherTrackEnv
 from scripted_expert.push import PushExpert
 from scripted_expert.pusher_track import TrackExpert
-
-PIN_SEEDS = range(7_000_000, 7_000_050)
-RANDOM_SEEDS = range(7_100_000, 7_100_100)
-BENIGN = ("Box observation space m", "different from the unwrapped version")
-
-
-def geom(env, name: str) -> int:
-    return mujoco.mj_name2id(env.model, mujoco.mjtObj.mjOBJ_GEOM, name)
-
-
-def success_rate(policy, seeds) -> float:
-    return float(calibration.rollout(SPEC, policy, seeds)["success"].mean())
+from tests import taskchecks as tc
 
 
 @pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
 def test_check_env_is_clean(wrapped):
-    env = SPEC.make_env(render_mode="rgb_array", width=64, height=64)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        check_env(env if wrapped else env.unwrapped)
-    assert isinstance(env, TimeLimit) and env.spec.max_episode_steps == pt.MAX_EPISODE_STEPS
-    unexpected = [str(w.message) for w in caught if not any(b in str(w.message) for b in BENIGN)]
-    assert not unexpected
+    tc.check_env_clean(SPEC, wrapped, pt.MAX_EPISODE_STEPS)
 
 
 def test_the_model_is_pushs_but_for_the_integrator():
@@ -95,35 +74,22 @@ def test_reward_terms_sum_and_success_is_judged_where_the_goal_now_is():
 
 
 def _expert_substeps(seeds):
-    """Per episode under the expert, one physics step at a time: the deepest penetration, how far
-    the puck moved before its first contact, and every contact pair seen."""
-    env, expert = PusherTrackEnv(), TrackExpert()
-    m, d = env.model, env.data
-    pen, early, pairs = [], [], set()
-    for seed in seeds:
-        obs, _ = env.reset(seed=seed)
-        start, touched, deepest, moved = env.puck(), False, 0.0, 0.0
-        for _ in range(pt.MAX_EPISODE_STEPS):
-            d.ctrl[:] = expert.act(obs)
-            env.move_goal()  # as the env's step does, first
-            for _ in range(env.frame_skip):
-                mujoco.mj_step(m, d)
-                for con in d.contact[: d.ncon]:
-                    pairs.add((con.geom1, con.geom2))
-                    deepest, touched = max(deepest, -con.dist), True
-                if not touched:
-                    moved = max(moved, float(np.linalg.norm(d.qpos[env._puck_qpos] - start)))
-            mujoco.mj_kinematics(m, d)
-            obs = env._get_obs()
-        pen.append(deepest)
-        early.append(moved)
-    return np.array(pen), np.array(early), pairs
+    """Per episode under the expert, one physics step at a time: penetration, the object's travel
+    before its first contact, and the contact pairs."""
+    return tc.expert_substeps(
+        PusherTrackEnv(),
+        TrackExpert(),
+        seeds,
+        pt.MAX_EPISODE_STEPS,
+        lambda e: e.puck(),
+        before_physics=lambda e: e.move_goal(),
+    )
 
 
 def test_under_the_expert_contact_is_shallow_and_the_puck_waits_for_it():
     pen, early, pairs = _expert_substeps(range(100, 125))
     env = PusherTrackEnv()
-    assert pairs == {(geom(env, "fingertip"), geom(env, "puck"))}
+    assert pairs == {(tc.geom(env, "fingertip"), tc.geom(env, "puck"))}
     assert pen.max() <= 0.0015  # measured: 1.0 mm worst on 400 seeds (6,000,000+)
     assert (pen > 0).all() and early.max() == 0.0  # Euler: no force without a listed contact
 
@@ -141,22 +107,13 @@ def test_holding_still_never_succeeds_and_ignoring_the_motion_costs():
 
 
 def test_expert_succeeds_and_random_does_not_on_fresh_seeds():
-    # fast versions of the calibration's pins (400 seeds there)
-    assert success_rate(calibration.expert_policy(SPEC), PIN_SEEDS) >= 0.98
-    assert success_rate(calibration.random_policy(2), RANDOM_SEEDS) <= 0.05
+    tc.assert_pins(SPEC)
 
 
 def test_spec_is_tagged_and_calibrated():
-    assert SPEC.tags == ("hard", "dense", "contact") and SPEC.env_id == "hilserl/PusherTrack-v0"
-    keys = ("expert_success", "random_success", "bc60_success", "random_final", "expert_final")
-    assert all(k in SPEC.calibration for k in keys)
-    assert all(calibration.within_bounds(SPEC.calibration).values())
-    assert SPEC.calibration["expert_final"] < SPEC.threshold < SPEC.calibration["random_final"]
+    tc.assert_tagged_and_calibrated(SPEC, ("hard", "dense", "contact"), "hilserl/PusherTrack-v0")
 
 
 @pytest.mark.slow
 def test_calibration_meets_the_bounds_and_matches_the_spec():
-    fig = calibration.measure(SPEC, 400, bc=True)
-    assert all(calibration.within_bounds(fig).values()), fig
-    for key, value in SPEC.calibration.items():
-        assert fig[key] == pytest.approx(value, abs=1e-4), key
+    tc.assert_calibration_matches(SPEC)
