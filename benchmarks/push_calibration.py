@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from hilserl.learners.nets import Actor
-from hilserl.tasks.pusher_push import ENV_ID, MAX_EPISODE_STEPS, OBS_SCALE
+from hilserl.tasks.pusher_push import ENV_ID, MAX_EPISODE_STEPS
 from scripted_expert.push import PushExpert
 
 CORRECTION_SEEDS = range(1_000_000, 1_000_060)
@@ -77,18 +77,11 @@ def random_policy(seed: int):
 
 
 def clone(obs: np.ndarray, action: np.ndarray, seed: int, steps: int) -> Actor:
-    gen = torch.Generator().manual_seed(seed)
-    actor = Actor(obs.shape[1], action.shape[1], hidden=(256, 256), gen=gen, obs_scale=OBS_SCALE)
-    opt = torch.optim.Adam(actor.parameters(), lr=3e-4)
-    obs_t, act_t = torch.as_tensor(obs), torch.as_tensor(action)
-    for _ in range(steps):
-        i = torch.randint(len(obs_t), (256,), generator=gen)
-        _, _, mean_action = actor(obs_t[i], gen)
-        loss = (mean_action - act_t[i]).pow(2).sum(-1).mean()
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    return actor
+    """The clone as the suite's calibration trains it (``hilserl.tasks.calibration``)."""
+    from hilserl.tasks.calibration import _clone
+    from hilserl.tasks.pusher_push import SPEC
+
+    return _clone(SPEC, obs, action, seed, steps)
 
 
 def row(name: str, n: int, res: dict) -> str:

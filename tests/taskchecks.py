@@ -117,3 +117,45 @@ def assert_never_succeeds(spec, policies, seeds=range(20)) -> dict:
         res = calibration.rollout(spec, lambda obs, s, p=policy: p(obs), seeds)
         assert not res["success"].any() and (res["first_success"] < 0).all()
     return res
+
+
+def assert_bad_actions_refused(env) -> None:
+    """A wrong-shape or non-finite action is refused, not silently clipped or stepped."""
+    env.reset(seed=0)
+    for bad in (np.zeros(3), np.array([np.nan, 0.0])):
+        with pytest.raises(ValueError):
+            env.step(bad)
+
+
+def reward_steps(env, seeds, steps: int, actions):
+    """(action, reward, info) of random play, after checking the reward is the sum of its
+    ``reward_*`` terms on every step."""
+    for seed in seeds:
+        env.reset(seed=seed)
+        for a in actions(seed, steps):
+            _, r, term, _, info = env.step(a)
+            terms = {k: v for k, v in info.items() if k.startswith("reward_")}
+            assert r == pytest.approx(sum(terms.values()), abs=1e-12)
+            yield a, r, term, info
+            if term:
+                break
+
+
+def glide(env, speed: float) -> tuple[float, float]:
+    """A puck released at ``speed`` along x with the arm parked: (how far it glides in 0.5 s,
+    its speed then)."""
+    env.reset(seed=0)
+    qpos, qvel = env.data.qpos.copy(), np.zeros(env.model.nv)
+    qpos[env._puck_qpos], qvel[env._puck_dof] = (0.1, -0.1), (speed, 0.0)
+    env.set_state(qpos, qvel)
+    for _ in range(25):
+        env.step(np.zeros(2))
+    return float(env.puck()[0] - 0.1), float(np.linalg.norm(env.puck_velocity()))
+
+
+def after_random_play(env, seed: int = 3, steps: int = 20):
+    """The observation after ``steps`` random actions from ``reset(seed)``."""
+    obs, _ = env.reset(seed=seed)
+    for a in np.random.default_rng(seed).uniform(-1, 1, (steps, 2)):
+        obs, *_ = env.step(a)
+    return obs

@@ -20,6 +20,7 @@ from hilserl.tasks.pusher_push import ENV_ID, MAX_EPISODE_STEPS, OBS_DIM, Pusher
 from scripted_expert import PushExpert
 from scripted_expert.kinematics import fk, ik
 from scripted_expert.push import CONTACT
+from tests import taskchecks as tc
 
 EXPERT_SEEDS = range(7_000_000, 7_000_200)
 # Measured on EXPERT_SEEDS (mujoco 4.0.1). A change to the MJCF, the env or the expert moves it;
@@ -104,9 +105,7 @@ def test_registered_with_a_100_step_time_limit_not_termination():
 
 def test_observation_layout_matches_the_physics():
     env = PusherPushEnv()
-    obs, _ = env.reset(seed=3)
-    for a in random_actions(3, 20):
-        obs, *_ = env.step(a)
+    obs = tc.after_random_play(env)
     q, tip, puck, goal = env.arm_q(), env.fingertip(), env.puck(), env.goal()
     expected = np.concatenate(
         [np.cos(q), np.sin(q), env.arm_qvel(), tip, puck, env.puck_velocity(), goal]
@@ -321,17 +320,7 @@ def test_the_puck_collides_and_really_moves():
 def test_progress_cost_falls_through_the_approach_while_distance_is_flat():
     # why the intervener gets progress_cost: before the first touch the graded distance does
     # not move at all, even under the expert (for 20-40 steps)
-    env, expert = PusherPushEnv(), PushExpert()
-    for seed in range(40, 50):
-        obs, first = env.reset(seed=seed)
-        last, flat_steps = first, 0
-        while True:
-            obs, _, _, _, info = env.step(expert.act(obs))
-            if info["distance"] != first["distance"]:
-                break
-            last, flat_steps = info, flat_steps + 1
-        assert flat_steps >= 5
-        assert last["progress_cost"] < first["progress_cost"] - 0.02
+    tc.assert_progress_falls_while_distance_is_flat(PusherPushEnv(), PushExpert(), range(40, 50))
 
 
 def _expert_substeps(seeds):
@@ -381,15 +370,8 @@ def test_random_play_never_touches_anything_but_the_puck():
 
 @pytest.mark.parametrize("speed, glide", [(0.1, 0.002), (0.5, 0.016), (1.0, 0.038)])
 def test_a_released_puck_glides_as_the_spec_measured(speed, glide):
-    env = PusherPushEnv()
-    env.reset(seed=0)
-    qpos, qvel = env.data.qpos.copy(), np.zeros(env.model.nv)
-    qpos[env._puck_qpos], qvel[env._puck_dof] = (0.1, -0.1), (speed, 0.0)
-    env.set_state(qpos, qvel)
-    for _ in range(25):  # 0.5 s, arm parked far away
-        env.step(np.zeros(2))
-    assert env.puck()[0] - 0.1 == pytest.approx(glide, abs=0.001)
-    assert np.linalg.norm(env.puck_velocity()) < 1e-6
+    travel, left = tc.glide(PusherPushEnv(), speed)  # 0.5 s, arm parked far away
+    assert travel == pytest.approx(glide, abs=0.001) and left < 1e-6
 
 
 # ---- the expert ------------------------------------------------------------------------------

@@ -36,9 +36,7 @@ def test_check_env_is_clean(wrapped):
 
 def test_observation_layout_matches_the_physics():
     env = PusherDialEnv()
-    obs, _ = env.reset(seed=3)
-    for a in random_actions(3, 20):
-        obs, *_ = env.step(a)
+    obs = tc.after_random_play(env)
     q, tip, th, t = env.arm_q(), env.fingertip(), env.angle(), env.target_angle
     err = pd.wrap(t - th)
     expected = np.concatenate(
@@ -88,29 +86,21 @@ def test_bad_settings_and_actions_are_rejected():
         PusherDialEnv(reward_type="shaped")
     with pytest.raises(ValueError, match="success_radius"):
         PusherDialEnv(success_radius=0.05)  # bars would start inside the success arc
-    env = PusherDialEnv()
-    env.reset(seed=0)
-    for bad in (np.zeros(3), np.array([np.nan, 0.0])):
-        with pytest.raises(ValueError):
-            env.step(bad)
+    tc.assert_bad_actions_refused(PusherDialEnv())
 
 
 @pytest.mark.parametrize("reward_type", ["dense", "sparse"])
 def test_reward_terms_sum_to_the_reward(reward_type):
     env = PusherDialEnv(reward_type=reward_type)
-    for seed in range(4):
-        env.reset(seed=seed)
-        for a in random_actions(seed, 50):
-            _, r, _, _, info = env.step(a)
-            terms = {k: v for k, v in info.items() if k.startswith("reward_")}
-            assert r == pytest.approx(sum(terms.values()), abs=1e-12)
-            rd, rn = -info["distance"], -0.5 * info["tip_to_handle"]
-            assert info["dense_reward"] == pytest.approx(rd + rn - 0.1 * float(a @ a))
-            assert info["progress_cost"] == pytest.approx(-(rd + rn))
-            if reward_type == "sparse":
-                assert set(terms) == {"reward_success"} and r == float(info["is_success"])
-            else:
-                assert set(terms) == {"reward_dist", "reward_near", "reward_ctrl"}
+    for a, r, _, info in tc.reward_steps(env, range(4), 50, random_actions):
+        terms = {k for k in info if k.startswith("reward_")}
+        rd, rn = -info["distance"], -0.5 * info["tip_to_handle"]
+        assert info["dense_reward"] == pytest.approx(rd + rn - 0.1 * float(a @ a))
+        assert info["progress_cost"] == pytest.approx(-(rd + rn))
+        if reward_type == "sparse":
+            assert terms == {"reward_success"} and r == float(info["is_success"])
+        else:
+            assert terms == {"reward_dist", "reward_near", "reward_ctrl"}
 
 
 def test_sparse_and_terminate_on_success_ends_on_the_first_success():

@@ -125,12 +125,5 @@ def test_calibration_meets_the_bounds_and_matches_the_spec():
 
 @pytest.mark.parametrize("speed, glide", [(0.1, 0.0014), (0.5, 0.0157), (1.0, 0.0375)])
 def test_a_released_puck_glides_as_the_model_comment_says(speed, glide):
-    env = PusherPreciseEnv()
-    env.reset(seed=0)
-    qpos, qvel = env.data.qpos.copy(), np.zeros(env.model.nv)
-    qpos[env._puck_qpos], qvel[env._puck_dof] = (0.1, -0.1), (speed, 0.0)
-    env.set_state(qpos, qvel)
-    for _ in range(25):  # 0.5 s, arm parked far away
-        env.step(np.zeros(2))
-    assert env.puck()[0] - 0.1 == pytest.approx(glide, abs=0.0005)
-    assert np.linalg.norm(env.puck_velocity()) < 1e-6
+    travel, left = tc.glide(PusherPreciseEnv(), speed)  # 0.5 s, arm parked far away
+    assert travel == pytest.approx(glide, abs=0.0005) and left < 1e-6

@@ -51,9 +51,7 @@ def test_check_env_is_clean(wrapped):
 
 def test_observation_layout_matches_the_physics():
     env = PusherSlotEnv()
-    obs, _ = env.reset(seed=3)
-    for a in random_actions(3, 20):
-        obs, *_ = env.step(a)
+    obs = tc.after_random_play(env)
     q, tip, puck, goal = env.arm_q(), env.fingertip(), env.puck(), env.goal()
     expected = np.concatenate(
         [np.cos(q), np.sin(q), env.arm_qvel(), tip, puck, env.puck_velocity(), goal]
@@ -107,29 +105,18 @@ def test_bad_settings_and_actions_are_rejected():
         PusherSlotEnv(reward_type="shaped")
     with pytest.raises(ValueError, match="success_radius"):
         PusherSlotEnv(success_radius=0.06)  # a puck still in the slot could count
-    env = PusherSlotEnv()
-    env.reset(seed=0)
-    for bad in (np.zeros(3), np.array([np.nan, 0.0])):
-        with pytest.raises(ValueError):
-            env.step(bad)
+    tc.assert_bad_actions_refused(PusherSlotEnv())
 
 
 @pytest.mark.parametrize("reward_type", ["dense", "sparse"])
 def test_reward_terms_sum_to_the_reward(reward_type):
     env = PusherSlotEnv(reward_type=reward_type)
-    for seed in range(6):
-        env.reset(seed=seed)
-        for a in random_actions(seed, 60):
-            _, r, term, _, info = env.step(a)
-            terms = {k: v for k, v in info.items() if k.startswith("reward_")}
-            assert r == pytest.approx(sum(terms.values()), abs=1e-12)
-            rd, rn = -info["distance"], -0.5 * info["tip_to_puck"]
-            assert info["dense_reward"] == pytest.approx(rd + rn - 0.1 * float(a @ a))
-            assert info["progress_cost"] == pytest.approx(info["path_distance"] - rn)
-            if reward_type == "sparse":
-                assert r == float(info["is_success"])
-            if term:
-                break
+    for a, r, _, info in tc.reward_steps(env, range(6), 60, random_actions):
+        rd, rn = -info["distance"], -0.5 * info["tip_to_puck"]
+        assert info["dense_reward"] == pytest.approx(rd + rn - 0.1 * float(a @ a))
+        assert info["progress_cost"] == pytest.approx(info["path_distance"] - rn)
+        if reward_type == "sparse":
+            assert r == float(info["is_success"])
 
 
 def test_out_of_reach_terminates_with_the_return_of_staying_stuck():
