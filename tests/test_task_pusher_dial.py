@@ -1,8 +1,5 @@
 """pusher_dial: the env's contract, its physics (the one contact, honest and shallow), its expert,
 and its calibration.
-
-Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration's are in
-``hilserl.tasks.calibration``; the others are arbitrary and small.
 """
 
 from __future__ import annotations
@@ -29,11 +26,6 @@ def contacts(env) -> set[tuple[int, int]]:
 
 
 # ---- the gymnasium contract ------------------------------------------------------------------
-@pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
-def test_check_env_is_clean(wrapped):
-    tc.check_env_clean(SPEC, wrapped, pd.MAX_EPISODE_STEPS)
-
-
 def test_observation_layout_matches_the_physics():
     env = PusherDialEnv()
     obs = tc.after_random_play(env)
@@ -173,16 +165,10 @@ def test_a_released_dial_coasts_as_the_model_comment_says(speed, coast):
     assert abs(env.angular_velocity()) < 1e-6
 
 
-def _expert_substeps(seeds):
-    """Per episode under the expert, one physics step at a time: penetration, the object's travel
-    before its first contact, and the contact pairs."""
-    return tc.expert_substeps(
-        PusherDialEnv(), DialExpert(), seeds, pd.MAX_EPISODE_STEPS, lambda e: [e.angle()]
-    )
-
-
 def test_under_the_expert_contact_is_shallow_and_the_dial_waits_for_it():
-    pen, early, pairs = _expert_substeps(range(100, 130))
+    pen, early, pairs = tc.expert_substeps(
+        PusherDialEnv(), DialExpert(), range(100, 130), pd.MAX_EPISODE_STEPS, lambda e: [e.angle()]
+    )
     env = PusherDialEnv()
     assert pairs == {(tc.geom(env, "fingertip"), tc.geom(env, "bar"))}
     assert pen.max() <= 0.0015  # measured: 1.1 mm worst on 400 seeds (6,000,000+)

@@ -1,9 +1,6 @@
 """pusher_precise: push's env held to 0.02 m; its model (push's but for the integrator), its
 contact, its expert, and its calibration. Push's own behaviour (layout, reward terms,
 out-of-reach ending) is tested in tests/test_pusher_push.py.
-
-Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration's are in
-``hilserl.tasks.calibration``; the others are arbitrary and small.
 """
 
 from __future__ import annotations
@@ -19,11 +16,6 @@ from hilserl.tasks.pusher_precise import SPEC, PusherPreciseEnv
 from hilserl.tasks.pusher_push import MAX_EPISODE_STEPS, PusherPushEnv
 from scripted_expert.pusher_precise import PreciseExpert
 from tests import taskchecks as tc
-
-
-@pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
-def test_check_env_is_clean(wrapped):
-    tc.check_env_clean(SPEC, wrapped, pr.MAX_EPISODE_STEPS)
 
 
 def test_the_model_is_pushs_but_for_the_integrator():
@@ -65,16 +57,14 @@ def test_only_the_fingertip_puck_pair_can_touch():
                                                             tc.geom(env, "puck"))  # fmt: skip
 
 
-def _expert_substeps(seeds):
-    """Per episode under the expert, one physics step at a time: penetration, the object's travel
-    before its first contact, and the contact pairs."""
-    return tc.expert_substeps(
-        PusherPreciseEnv(), PreciseExpert(), seeds, pr.MAX_EPISODE_STEPS, lambda e: e.puck()
-    )
-
-
 def test_under_the_expert_contact_is_shallow_and_the_puck_waits_for_it():
-    pen, early, pairs = _expert_substeps(range(100, 130))
+    pen, early, pairs = tc.expert_substeps(
+        PusherPreciseEnv(),
+        PreciseExpert(),
+        range(100, 130),
+        pr.MAX_EPISODE_STEPS,
+        lambda e: e.puck(),
+    )
     env = PusherPreciseEnv()
     assert pairs == {(tc.geom(env, "fingertip"), tc.geom(env, "puck"))}
     assert pen.max() <= 0.0015  # measured: 1.0 mm worst on 400 seeds (6,000,000+)

@@ -1,8 +1,5 @@
 """pusher_slot: the env's contract, its physics (five explicit contacts, none through the wall),
 its expert, and its calibration.
-
-Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration's are in
-``hilserl.tasks.calibration``; the others are arbitrary and small.
 """
 
 from __future__ import annotations
@@ -44,11 +41,6 @@ def wall_frame(env, p) -> tuple[float, float]:
 
 
 # ---- the gymnasium contract ------------------------------------------------------------------
-@pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
-def test_check_env_is_clean(wrapped):
-    tc.check_env_clean(SPEC, wrapped, ps.MAX_EPISODE_STEPS)
-
-
 def test_observation_layout_matches_the_physics():
     env = PusherSlotEnv()
     obs = tc.after_random_play(env)
@@ -213,16 +205,10 @@ def test_a_full_torque_swing_meets_the_wall_and_never_tunnels(torque):
     assert hits and deepest < ps.WALL_HALF_THICKNESS + ps.FINGERTIP_RADIUS
 
 
-def _expert_substeps(seeds):
-    """Per episode under the expert, one physics step at a time: penetration, the object's travel
-    before its first contact, and the contact pairs."""
-    return tc.expert_substeps(
-        PusherSlotEnv(), SlotExpert(), seeds, ps.MAX_EPISODE_STEPS, lambda e: e.puck()
-    )
-
-
 def test_under_the_expert_contact_is_shallow_and_the_puck_waits_for_it():
-    pen, early, pairs = _expert_substeps(range(100, 125))
+    pen, early, pairs = tc.expert_substeps(
+        PusherSlotEnv(), SlotExpert(), range(100, 125), ps.MAX_EPISODE_STEPS, lambda e: e.puck()
+    )
     env = PusherSlotEnv()
     assert (tc.geom(env, "fingertip"), tc.geom(env, "puck")) in pairs and pairs <= pair_ids(env)
     assert pen.max() <= 0.002  # measured: 1.4 mm worst on 400 seeds (6,000,000+)

@@ -1,9 +1,6 @@
 """pusher_track: push's env with a goal circling the shoulder; its model (push's but for the
 integrator), the goal's motion, the contact, the expert, and the calibration. Push's own
 behaviour (layout, reward terms, out-of-reach ending) is tested in tests/test_pusher_push.py.
-
-Seed ranges: 7,000,000+ are the fast expert/random pins' alone; the calibration's are in
-``hilserl.tasks.calibration``; the others are arbitrary and small.
 """
 
 from __future__ import annotations
@@ -19,11 +16,6 @@ from hilserl.tasks.pusher_track import SPEC, PusherTrackEnv
 from scripted_expert.push import PushExpert
 from scripted_expert.pusher_track import TrackExpert
 from tests import taskchecks as tc
-
-
-@pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
-def test_check_env_is_clean(wrapped):
-    tc.check_env_clean(SPEC, wrapped, pt.MAX_EPISODE_STEPS)
 
 
 def test_the_model_is_pushs_but_for_the_integrator():
@@ -73,21 +65,15 @@ def test_reward_terms_sum_and_success_is_judged_where_the_goal_now_is():
     assert info["distance"] == pytest.approx(0.04, abs=1e-3) and info["is_success"]
 
 
-def _expert_substeps(seeds):
-    """Per episode under the expert, one physics step at a time: penetration, the object's travel
-    before its first contact, and the contact pairs."""
-    return tc.expert_substeps(
+def test_under_the_expert_contact_is_shallow_and_the_puck_waits_for_it():
+    pen, early, pairs = tc.expert_substeps(
         PusherTrackEnv(),
         TrackExpert(),
-        seeds,
+        range(100, 125),
         pt.MAX_EPISODE_STEPS,
         lambda e: e.puck(),
         before_physics=lambda e: e.move_goal(),
     )
-
-
-def test_under_the_expert_contact_is_shallow_and_the_puck_waits_for_it():
-    pen, early, pairs = _expert_substeps(range(100, 125))
     env = PusherTrackEnv()
     assert pairs == {(tc.geom(env, "fingertip"), tc.geom(env, "puck"))}
     assert pen.max() <= 0.0015  # measured: 1.0 mm worst on 400 seeds (6,000,000+)

@@ -182,3 +182,12 @@ def test_a_bare_gymnasium_make_of_a_suite_id_is_that_task():
         for k, v in spec.env_kwargs().items():
             assert getattr(env.unwrapped, k, v) == v, (spec.name, k)
         env.close()
+
+
+@pytest.mark.parametrize("name", [n for n in tasks.SUITE if "contact" in tasks.SUITE[n].tags])
+@pytest.mark.parametrize("wrapped", [False, True], ids=["unwrapped", "time_limited"])
+def test_every_contact_task_passes_gymnasiums_checker(name, wrapped):
+    from tests import taskchecks as tc
+
+    spec = tasks.get(name)
+    tc.check_env_clean(spec, wrapped, spec.max_episode_steps)
