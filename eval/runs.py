@@ -122,3 +122,14 @@ def group_runs(runs: list[dict]) -> list[tuple[dict | None, list[dict]]]:
         (swept, sorted(rs, key=lambda r: r["seed"]))
         for swept, rs in sorted(groups.values(), key=order)
     ]
+
+
+def load_runs(run_dirs) -> tuple[list[dict], list[str]]:
+    """The finished runs under ``run_dirs``, and a line for each unfinished one."""
+    runs, unfinished = [], []
+    for path in find_runs(run_dirs, include_unfinished=True):
+        try:
+            runs.append(load_run(path))
+        except FileNotFoundError as err:
+            unfinished.append(str(err))
+    return runs, unfinished

@@ -96,6 +96,26 @@ def _round_shoulder(tip: np.ndarray, waypoint: np.ndarray) -> np.ndarray:
     return _polar(r, here + turn)
 
 
+def push_plan(tip, puck, line):
+    """Rules 1-3 along ``line`` (the puck's way to its target): ``(|line|, behind, push point,
+    approach point)``: behind the puck and aligned, push; else approach the pre-push point,
+    orbiting the puck where the straight path would clip it."""
+    dist = _norm(line)
+    u = line / _rows(np.maximum(dist, 1e-9))
+    rel = tip - puck
+    along = np.sum(rel * u, -1)
+    n = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+    lateral = np.sum(rel * n, -1)
+    behind = (along < -0.6 * CONTACT) & (np.abs(lateral) < ALIGN_TOL)
+    gap = np.maximum(-along - CONTACT, 0.0)
+    lead = np.maximum(PUSH_LEAD - SOFT_GAIN * gap, SOFT_LEAD)
+    push = puck + _rows(np.minimum(lead, dist) - CONTACT) * u
+    pre = puck - (CONTACT + STANDOFF) * u
+    clips = _closest(puck, tip, pre)[0] < CLEARANCE
+    approach = np.where(_rows(clips), _orbit(tip, puck, pre - puck), pre)
+    return dist, behind, push, approach
+
+
 class PushExpert:
     """``act(obs) -> action`` for one observation (18,) or a batch (N, 18)."""
 
@@ -106,20 +126,7 @@ class PushExpert:
 
     def waypoint(self, tip: np.ndarray, puck: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Where the fingertip heads next (rules 1-4 of the module docstring)."""
-        line = goal - puck
-        dist = _norm(line)
-        u = line / _rows(np.maximum(dist, 1e-9))
-        rel = tip - puck
-        along = np.sum(rel * u, -1)
-        n = np.stack([-u[..., 1], u[..., 0]], axis=-1)
-        lateral = np.sum(rel * n, -1)
-        behind = (along < -0.6 * CONTACT) & (np.abs(lateral) < ALIGN_TOL)
-        gap = np.maximum(-along - CONTACT, 0.0)
-        lead = np.maximum(PUSH_LEAD - SOFT_GAIN * gap, SOFT_LEAD)
-        push = puck + _rows(np.minimum(lead, dist) - CONTACT) * u
-        pre = puck - (CONTACT + STANDOFF) * u
-        clips = _closest(puck, tip, pre)[0] < CLEARANCE
-        approach = np.where(_rows(clips), _orbit(tip, puck, pre - puck), pre)
+        dist, behind, push, approach = push_plan(tip, puck, goal - puck)
         # only a path that passes the shoulder is re-routed, not one that ends near it (a
         # pre-push point can be close in); pushes keep their line (>= 0.05 m off by the layout)
         gap, s = _closest(np.zeros_like(tip), tip, approach)

@@ -30,20 +30,13 @@ from hilserl.tasks.pusher_slot import (
 )
 from scripted_expert.kinematics import KD, KP, ik, joint_angles, joint_pd
 from scripted_expert.push import (
-    ALIGN_TOL,
     CARROT,
-    CLEARANCE,
-    CONTACT,
     HOLD_TOL,
-    PUSH_LEAD,
     ROUTE_RADIUS,
     ROUTE_STEP,
     SHOULDER_CLEARANCE,
-    SOFT_GAIN,
-    SOFT_LEAD,
-    STANDOFF,
     _closest,
-    _orbit,
+    push_plan,
 )
 
 __all__ = ["SlotExpert"]
@@ -126,19 +119,7 @@ class SlotExpert:
         slope = np.clip(l_puck / np.maximum(-s_puck, NEAR_SLOT), -0.6, 0.6)
         exit_point = slot + EXIT * (normal - _rows(slope) * along_wall)
         target = np.where(_rows(past), goal, exit_point)
-        line = target - puck
-        dist = _norm(line)
-        u = line / _rows(np.maximum(dist, 1e-9))
-        rel = tip - puck
-        along = _dot(rel, u)
-        n = np.stack([-u[..., 1], u[..., 0]], axis=-1)
-        behind = (along < -0.6 * CONTACT) & (np.abs(_dot(rel, n)) < ALIGN_TOL)
-        gap = np.maximum(-along - CONTACT, 0.0)
-        lead = np.maximum(PUSH_LEAD - SOFT_GAIN * gap, SOFT_LEAD)
-        push = puck + _rows(np.minimum(lead, dist) - CONTACT) * u
-        pre = puck - (CONTACT + STANDOFF) * u
-        clips = _closest(puck, tip, pre)[0] < CLEARANCE
-        approach = np.where(_rows(clips), _orbit(tip, puck, pre - puck), pre)
+        dist, behind, push, approach = push_plan(tip, puck, target - puck)
         approach = through_slot(tip, approach, slot, normal)
         gap, s = _closest(np.zeros_like(tip), tip, approach)
         passes = (gap < SHOULDER_CLEARANCE) & (s > 0.0) & (s < 1.0)

@@ -8,7 +8,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from eval.ledger import build_ledger, to_csv, to_json, to_markdown, to_terminal
-from eval.runs import find_runs, load_run
+from eval.runs import load_runs
 from hilserl.core.io import atomic_write_bytes, atomic_write_text
 
 
@@ -41,12 +41,7 @@ def write_report(
     metrics.json yet are listed as not counted; a malformed metrics.json is an error."""
     from eval.plots import multi_seed_curves
 
-    runs, unfinished = [], []
-    for path in find_runs(run_dirs, include_unfinished=True):
-        try:
-            runs.append(load_run(path))
-        except FileNotFoundError as err:
-            unfinished.append(str(err))
+    runs, unfinished = load_runs(run_dirs)
     if not runs:
         raise ValueError("no finished runs found" + "".join(f"\n  {u}" for u in unfinished))
     ledger = {**build_ledger(runs), "unfinished": unfinished}

@@ -9,22 +9,11 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from eval import suite as suite_table
-from eval.runs import find_runs, load_run
+from eval.runs import find_runs, load_run, load_runs  # noqa: F401  (load_runs: callers)
 from hilserl.cli.report import save_figure
 from hilserl.core.io import atomic_write_text
 
 MARKER = "suite.json"  # written by hilserl.experiment.suite into the suite folder
-
-
-def load_runs(run_dirs: Iterable[str | os.PathLike]) -> tuple[list[dict], list[str]]:
-    """The finished runs under ``run_dirs``, and a line for each unfinished one."""
-    runs, unfinished = [], []
-    for path in find_runs(run_dirs, include_unfinished=True):
-        try:
-            runs.append(load_run(path))
-        except FileNotFoundError as err:
-            unfinished.append(str(err))
-    return runs, unfinished
 
 
 def is_suite(run_dirs: Iterable[str | os.PathLike]) -> bool:
