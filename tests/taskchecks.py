@@ -159,3 +159,18 @@ def after_random_play(env, seed: int = 3, steps: int = 20):
     for a in np.random.default_rng(seed).uniform(-1, 1, (steps, 2)):
         obs, *_ = env.step(a)
     return obs
+
+
+def assert_euler_control_period(env, module) -> None:
+    """The task's integrator step and frame skip, as its module says: a 0.02 s control period
+    under Euler (no force acts inside a step without a listed contact)."""
+    m = env.model
+    assert m.opt.timestep == module.TIMESTEP and env.frame_skip == module.FRAME_SKIP
+    assert env.dt == pytest.approx(0.02) and m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+
+
+def push_observation(env) -> np.ndarray:
+    """Push's 18 observation components, read from the physics (the slot's 22 begin with them)."""
+    q, tip, puck, goal = env.arm_q(), env.fingertip(), env.puck(), env.goal()
+    parts = [np.cos(q), np.sin(q), env.arm_qvel(), tip, puck, env.puck_velocity(), goal]
+    return np.concatenate([*parts, puck - tip, goal - puck])

@@ -106,11 +106,7 @@ def test_registered_with_a_100_step_time_limit_not_termination():
 def test_observation_layout_matches_the_physics():
     env = PusherPushEnv()
     obs = tc.after_random_play(env)
-    q, tip, puck, goal = env.arm_q(), env.fingertip(), env.puck(), env.goal()
-    expected = np.concatenate(
-        [np.cos(q), np.sin(q), env.arm_qvel(), tip, puck, env.puck_velocity(), goal]
-        + [puck - tip, goal - puck]
-    )
+    expected = tc.push_observation(env)
     assert obs.shape == (OBS_DIM,) and obs.dtype == np.float32
     np.testing.assert_allclose(obs, expected, atol=1e-6)
     assert env.observation_space.contains(obs)

@@ -110,8 +110,7 @@ def test_sparse_and_terminate_on_success_ends_on_the_first_success():
 def test_model_constants_and_a_sane_dial():
     env = PusherDialEnv()
     m = env.model
-    assert m.opt.timestep == pd.TIMESTEP and env.frame_skip == pd.FRAME_SKIP
-    assert env.dt == pytest.approx(0.02) and m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    tc.assert_euler_control_period(env, pd)
     bar = tc.geom(env, "bar")
     assert m.geom_size[bar, 0] == pd.BAR_RADIUS
     assert m.geom_size[bar, 1] == pytest.approx(pd.BAR_LENGTH / 2)  # capsule half-length

@@ -44,11 +44,7 @@ def wall_frame(env, p) -> tuple[float, float]:
 def test_observation_layout_matches_the_physics():
     env = PusherSlotEnv()
     obs = tc.after_random_play(env)
-    q, tip, puck, goal = env.arm_q(), env.fingertip(), env.puck(), env.goal()
-    expected = np.concatenate(
-        [np.cos(q), np.sin(q), env.arm_qvel(), tip, puck, env.puck_velocity(), goal]
-        + [puck - tip, goal - puck, env.slot_centre, env.normal]
-    )
+    expected = np.concatenate([tc.push_observation(env), env.slot_centre, env.normal])
     assert obs.shape == (ps.OBS_DIM,) and obs.dtype == np.float32
     np.testing.assert_allclose(obs, expected, atol=1e-6)
     assert env.observation_space.contains(obs) and len(ps.OBS_SCALE) == ps.OBS_DIM
@@ -128,8 +124,7 @@ def test_out_of_reach_terminates_with_the_return_of_staying_stuck():
 def test_model_constants_and_a_sane_puck():
     env = PusherSlotEnv()
     m = env.model
-    assert m.opt.timestep == ps.TIMESTEP and env.frame_skip == ps.FRAME_SKIP
-    assert env.dt == pytest.approx(0.02) and m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER
+    tc.assert_euler_control_period(env, ps)
     puck = tc.geom(env, "puck")
     assert m.geom_size[puck, 0] == ps.PUCK_RADIUS and m.body_mass[env._puck] == 0.025
     np.testing.assert_array_equal(m.dof_armature[env._puck_dof], [0.0, 0.0])

@@ -118,12 +118,14 @@ def _command(sub, fn, name: str, **kw) -> argparse.ArgumentParser:
     return p
 
 
+CONFIG_HELP = ("a research variant's settings (fields at top level or in [group] tables); "
+               "flags given beside it win")  # fmt: skip
+BOUND_HELP = ("a third-party env whose episodes may last longer than N steps is refused "
+              "[10000]; raise it for a longer time limit (changes no number)")  # fmt: skip
+
+
 def _config_flag(p) -> None:
-    p.add_argument(
-        "--config", default="", metavar="FILE.toml",
-        help="a research variant's settings (fields at top level or in [group] tables); "
-        "flags given beside it win",
-    )  # fmt: skip
+    p.add_argument("--config", default="", metavar="FILE.toml", help=CONFIG_HELP)
 
 
 def _run_parser(sub) -> None:
@@ -140,11 +142,7 @@ def _run_parser(sub) -> None:
 
 
 def _episode_bound_flag(p) -> None:
-    p.add_argument(
-        "--episode-bound", type=int, default=None, metavar="N",
-        help="a third-party env whose episodes may last longer than N steps is refused "
-        "[10000]; raise it for a longer time limit (changes no number)",
-    )  # fmt: skip
+    p.add_argument("--episode-bound", type=int, default=None, metavar="N", help=BOUND_HELP)
 
 
 def _baseline_parser(sub) -> None:
