@@ -119,7 +119,7 @@ def _clone(spec, obs: np.ndarray, action: np.ndarray, seed: int, steps: int):
     obs_t = torch.as_tensor(obs, dtype=torch.float32)
     act_t = torch.as_tensor(action, dtype=torch.float32)
     for _ in range(steps):
-        i = torch.randint(len(obs_t), (256,), generator=gen)
+        i = torch.randint(len(obs_t), (256,), generator=gen, device="cpu")
         _, _, mean_action = actor(obs_t[i], gen)
         loss = (mean_action - act_t[i]).pow(2).sum(-1).mean()
         opt.zero_grad()
