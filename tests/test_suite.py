@@ -235,3 +235,22 @@ def test_the_whole_suite_smoke_runs_and_reports_an_aggregate(smoke_suite, tmp_pa
     assert any(line.startswith(f"suite: {len(tasks.SUITE)} tasks") for line in lines)
     assert any("IQM" in line and "[" in line and "HIL-SERL" in line for line in lines)
     assert json.loads((out / "suite.json").read_text())["tasks"] == list(tasks.SUITE)
+
+
+def test_tasks_prints_each_tasks_documented_clone_and_bc_needs_measure(hilserl_cmd):
+    import subprocess
+
+    p = subprocess.run([*hilserl_cmd, "tasks", "--tag", "contact"], capture_output=True, text=True)
+    assert p.returncode == 0 and "BC60 success" in p.stdout and "0.310" in p.stdout  # push's
+    p = subprocess.run([*hilserl_cmd, "tasks", "--bc"], capture_output=True, text=True)
+    assert p.returncode == 2 and "--bc goes with --measure" in p.stderr
+
+
+@pytest.mark.slow
+def test_tasks_measure_bc_trains_the_clones(hilserl_cmd):
+    import subprocess
+
+    args = [*hilserl_cmd, "tasks", "--measure", "5", "--bc", "--tag", "easy"]
+    p = subprocess.run(args, capture_output=True, text=True, timeout=900)
+    assert p.returncode == 0 and "BC60" in p.stdout
+    assert "BC60 documented" not in p.stdout

@@ -64,7 +64,9 @@ def cmd_tasks(ns: argparse.Namespace) -> int:
     if not specs:  # known tags that no task has together: an empty answer, not bad input
         print(f"no suite task has every tag of: {' '.join(ns.tag)}")
         return 0
-    print(tasks_table(specs, measure=ns.measure or 0))
+    if ns.bc and not ns.measure:
+        raise CliError("--bc goes with --measure N")
+    print(tasks_table(specs, measure=ns.measure or 0, bc=ns.bc))
     return 0
 
 

@@ -284,6 +284,9 @@ def _tasks_parser(sub) -> None:
     t.add_argument("--measure", type=int, default=None, metavar="N",
                    help="also roll out random and expert on N (1 to 100000) fresh seeds of each "
                    "task and print them")  # fmt: skip
+    t.add_argument("--bc", action="store_true",
+                   help="with --measure: also clone 60 expert episodes per task (3 training "
+                   "seeds, 100 test seeds; minutes) and print its success")  # fmt: skip
     t.add_argument("--tag", nargs="+", default=[], metavar="TAG",
                    help="only the tasks with every tag given (easy, medium, hard, dense, sparse, "
                    "contact)")  # fmt: skip
