@@ -93,9 +93,15 @@ def test_interrupted_force_leaves_an_unfinished_folder_that_resumes(finished, tm
     args = ["run", "--smoke", "--quiet", "--out", out, "--force", "--hil-steps", "150"]
     proc = subprocess.Popen([*CLI, *map(str, args)], stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60  # until the new run has replaced the old one's prior
-    while time.time() < deadline and (
-        (out / "metrics.json").exists() or not (out / "state" / "prior.pt").exists()
-    ):
+
+    def replaced() -> bool:  # the new config written and the new run's prior saved
+        try:
+            new = json.loads((out / "config.json").read_text())["hil_steps"] == 150
+        except (OSError, ValueError, KeyError):
+            return False
+        return new and (out / "state" / "prior.pt").exists()
+
+    while time.time() < deadline and not replaced():
         time.sleep(0.05)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
