@@ -238,3 +238,20 @@ def test_success_counts_are_out_of_the_test_episodes_when_validation_differs(tmp
     assert 0 <= m["prior_successes"] <= 12
     text = write_report([tmp_path / "r"], tmp_path / "rep")["txt"].read_text()
     assert "/12 " in text and "/5 " not in text
+
+
+def test_save_at_keeps_what_a_run_of_that_budget_ends_with(tmp_path):
+    """--save-at: the step-200 actors of a 400-step run are, tensor for tensor, the final and
+    best actors of a 200-step run (nothing in training depends on the total budget)."""
+    from hilserl.api import run
+
+    kw = dict(corr_episodes=4, prior_steps=200, eval_interval=100, eval_episodes=5,
+              learning_starts=50, batch_size=64, quiet=True, parallel_arms=False)  # fmt: skip
+    run("pusher_push", tmp_path / "long", hil_steps=400, scratch_steps=400, save_at=[200], **kw)
+    run("pusher_push", tmp_path / "short", hil_steps=200, scratch_steps=200, **kw)
+    for arm in ("hil", "scratch"):
+        for which, name in (("final", f"{arm}_final_actor.pt"), ("best", f"{arm}_actor.pt")):
+            a = torch.load(tmp_path / "long" / "budget" / f"{arm}_step200_{which}.pt")
+            b = torch.load(tmp_path / "short" / name)
+            assert a["online_step"] == b["online_step"]
+            assert all(torch.equal(a["state_dict"][k], b["state_dict"][k]) for k in a["state_dict"])

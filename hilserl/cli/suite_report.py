@@ -9,7 +9,7 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from eval import suite as suite_table
-from eval.runs import find_runs, load_run, load_runs  # noqa: F401  (load_runs: callers)
+from eval.runs import load_runs
 from hilserl.cli.report import save_figure
 from hilserl.core.io import atomic_write_text
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import copy
 from typing import Any
 
-from hilserl.config import PRESETS, RunConfig, fields
+from hilserl.config import MAX_STEPS, PRESETS, RunConfig, fields
 from hilserl.core.checks import check_domains
 
 # fields that default to None and are filled from the task's spec (its Budgets)
@@ -104,8 +104,8 @@ def validate(c: RunConfig) -> None:
         raise ValueError("--human-replay needs --interventions human")
     if c.classifier_extra and c.reward != "classifier":
         raise ValueError("--classifier-extra needs --reward classifier")
-    if any(not 1 <= n <= 10_000_000 for n in c.save_at):
-        raise ValueError(f"--save-at steps must be in [1, 10000000], got {c.save_at}")
+    if any(not 1 <= n <= MAX_STEPS for n in c.save_at):
+        raise ValueError(f"--save-at steps must be in [1, {MAX_STEPS}], got {c.save_at}")
     if c.scratch_set:
         sc = c.scratch_config()
         if sc.target_subset is not None and not 1 <= sc.target_subset <= sc.n_critics:

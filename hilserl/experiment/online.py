@@ -185,12 +185,11 @@ class ArmState:
         folder = Path(self.arm.cfg.out) / BUDGET
         folder.mkdir(exist_ok=True)
         actor, cfg = self.arm.sac.actor, self.arm.cfg
-        for which, sd, at in (("final", actor.state_dict(), step),
-                              ("best", self.res.best_actor, self.res.best_step)):  # fmt: skip
-            shell = _like(actor, sd)
-            extra = {"online_step": at, "budget": step}
+        best = _like(actor, self.res.best_actor)
+        for which, net, at in (("final", actor, step), ("best", best, self.res.best_step)):
+            extra = {"online_step": at, "budget": step}  # actor_checkpoint copies the tensors
             atomic_torch_save(folder / f"{self.arm.name}_step{step}_{which}.pt",
-                              actor_checkpoint(shell, cfg, extra))  # fmt: skip
+                              actor_checkpoint(net, cfg, extra))  # fmt: skip
 
     # ---- the snapshot ---------------------------------------------------------------------------
     def start(self) -> np.ndarray:
