@@ -13,8 +13,16 @@ from __future__ import annotations
 import statistics
 from pathlib import Path
 
+import numpy as np
+
 from eval.runs import check_comparable, load_run
-from eval.stats import excludes_zero, newcombe_diff_interval, wilson_interval
+from eval.stats import (
+    excludes_zero,
+    iqm,
+    newcombe_diff_interval,
+    stratified_bootstrap,
+    wilson_interval,
+)
 
 ABLATION_KEYS = ("hil_online_successes", "hil_online_best_metric", "hil_online_max_metric")
 
@@ -72,6 +80,8 @@ def variant_row(name: str, runs: list[dict]) -> dict:
         "iv_rates": [x for x in map(_iv_rates, runs) if x is not None],
         "hil_wall_s": statistics.fmean(r["wall_clock"]["hil"] for r in runs),
         "per_seed_final": [f"{r['hil_final_successes']}/{r['n_pooled']}" for r in runs],
+        "seed_final": {r["seed"]: r["hil_final_successes"] / r["n_pooled"] for r in runs},
+        "final_counts": (kf, n),
     }
     row["final_vs_prior_significant"] = excludes_zero(*row["final_vs_prior"])
     if all(r.get("scratch_successes") is not None for r in runs):
@@ -134,10 +144,75 @@ LEGEND = (
 def to_text(rows: list[dict], markdown: bool = False) -> str:
     head = [c for c, _ in COLUMNS]
     body = [[f(r) for _, f in COLUMNS] for r in rows]
+    text = _table(head, body, markdown) + "\n" + LEGEND + "\n"
+    if len(rows) > 1:
+        text += "\n" + comparison_text(rows, markdown)
+    return text
+
+
+def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dict]:
+    """Each variant's final online success against the first variant's (the baseline), two ways:
+    the pooled counts' difference (Newcombe; every test episode one draw, so it ignores how much
+    seeds differ) and the mean of the per-seed differences over the seeds both ran, with a
+    percentile bootstrap over those seeds (seed-to-seed spread included, few seeds). A variant
+    ``beats`` the baseline (or ``loses``) only when both intervals exclude zero on the same side.
+    Also each variant's IQM of per-seed final success with its bootstrap interval."""
+    base = rows[0]
+    out = []
+    for r in rows:
+        common = sorted(set(r["seed_final"]) & set(base["seed_final"]))
+        d = np.array([r["seed_final"][s] - base["seed_final"][s] for s in common])
+        pooled = newcombe_diff_interval(*r["final_counts"], *base["final_counts"])
+        paired = stratified_bootstrap({"seeds": d}, np.mean, reps, seed=seed) if common else None
+        verdict = "-"
+        if r is not base and paired is not None:
+            lo = min(pooled[0], paired[1])
+            hi = max(pooled[1], paired[2])
+            verdict = "beats" if lo > 0 else "loses" if hi < 0 else "no difference"
+        scores = list(r["seed_final"].values())
+        out.append({
+            "variant": r["variant"], "seeds": common, "pooled_diff": pooled,
+            "pooled_point": r["final_counts"][0] / r["final_counts"][1]
+            - base["final_counts"][0] / base["final_counts"][1],
+            "paired_diff": paired, "iqm": stratified_bootstrap({"seeds": scores}, iqm, reps,
+                                                               seed=seed),
+            "verdict": verdict,
+        })  # fmt: skip
+    return out
+
+
+def comparison_text(rows: list[dict], markdown: bool = False) -> str:
+    """``against_first`` as a table (the first row is the baseline itself)."""
+    head = [
+        "variant",
+        "seeds",
+        "final - baseline, pooled [Newcombe 95%]",
+        "mean per-seed diff [bootstrap 95%]",
+        "IQM over seeds [bootstrap 95%]",
+        "verdict",
+    ]
+    body = []
+    for c in against_first(rows):
+        p, q, m = c["pooled_diff"], c["paired_diff"], c["iqm"]
+        body.append([
+            c["variant"], str(len(c["seeds"])),
+            f"{c['pooled_point']:+.2f} [{p[0]:+.2f}, {p[1]:+.2f}]",
+            "-" if q is None else f"{q[0]:+.2f} [{q[1]:+.2f}, {q[2]:+.2f}]",
+            f"{m[0]:.2f} [{m[1]:.2f}, {m[2]:.2f}]", c["verdict"],
+        ])  # fmt: skip
+    title = f"each variant against the first ({rows[0]['variant']}), final online success:"
+    legend = (
+        "beats / loses: both intervals exclude zero on the same side; otherwise no difference"
+        " (the pooled interval treats every test episode as a draw, the per-seed one resamples"
+        " the seeds both variants ran)"
+    )
+    return title + "\n" + _table(head, body, markdown) + "\n" + legend + "\n"
+
+
+def _table(head: list[str], body: list[list[str]], markdown: bool) -> str:
     if markdown:
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        lines += ["| " + " | ".join(b) + " |" for b in body]
-        return "\n".join(lines) + "\n\n" + LEGEND + "\n"
+        return "\n".join(lines + ["| " + " | ".join(b) + " |" for b in body]) + "\n"
     widths = [max(len(x) for x in col) for col in zip(head, *body, strict=True)]
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
-    return "\n".join([fmt.format(*head), *(fmt.format(*b) for b in body), "", LEGEND]) + "\n"
+    return "\n".join([fmt.format(*head), *(fmt.format(*b) for b in body)]) + "\n"
