@@ -158,6 +158,22 @@ class InterventionGroup:
         0.03, "never intervene while the task's metric is below this", domain=(0, None),
         aliases=("--intervene-min-dist",),
     )  # fmt: skip
+    intervene_mode: Literal["stall", "episode"] | None = ref(
+        "stall",
+        "scripted intervener's rule: stall (take over when progress stalls) or episode (HIL-SERL's "
+        "operators: after --intervene-after policy steps, in a share of episodes that tapers "
+        "from --intervene-prob to 0 over --intervene-taper online steps, drive "
+        "--intervene-steps steps, once per episode)",
+    )
+    intervene_after: int | None = ref(
+        25, "episode mode: policy steps before the takeover", domain=(0, 10_000)
+    )
+    intervene_prob: float | None = ref(
+        1.0, "episode mode: share of episodes with a takeover at the start", domain=(0, 1)
+    )
+    intervene_taper: int | None = ref(
+        10_000, "episode mode: online steps over which that share falls to 0", domain=(1, None)
+    )
     intervener: Literal["scripted", "human"] = opt(
         "scripted",
         "who intervenes: scripted (the task's expert behind the stall rule) or human (you, in "

@@ -99,7 +99,9 @@ def make_arm(
         if reward is not None
         else spec.make_env(cfg.success_radius)
     )
-    intervener = make_intervener(cfg.iv, spec, env, cfg.out) if intervened else NoIntervener()
+    intervener = (
+        make_intervener(cfg.iv, spec, env, cfg.out, cfg.seed) if intervened else NoIntervener()
+    )
     return Arm(
         kind, acfg, spec, sac, replay, env, intervener, intervened, budget,
         learning_starts=0 if kind.primed else acfg.learning_starts,

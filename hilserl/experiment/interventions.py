@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any, Protocol
 
+from hilserl.core.seeding import stream_seed
+
 
 class Mark(IntEnum):
     """What an operator's key says of the episode (a script never marks one)."""
@@ -89,6 +91,49 @@ class Intervener:
         self.best, self.stall, self.left = float(s["best"]), int(s["stall"]), int(s["left"])
 
 
+@dataclass
+class EpisodeIntervener(Intervener):
+    """HIL-SERL's operators' habit (``--intervene-mode episode``): the policy acts for the first
+    ``after`` steps of an episode; then, in an episode drawn with probability ``prob`` tapering
+    linearly to 0 over the first ``taper`` online steps, the expert drives for ``steps`` steps
+    (through the hard part) and hands back, once per episode. Never while the task's metric is
+    already below ``min_metric``. Each episode's draw is a function of (seed, episode index), so
+    a resumed run draws what an uninterrupted one does."""
+
+    after: int = 25
+    prob: float = 1.0
+    taper: int = 10_000
+    seed: int = 0
+    episode: int = 0
+    ep_step: int = 0
+    online: int = 0  # online steps observed so far (the taper's clock)
+    chosen: bool | None = None  # this episode's draw, made on its first step
+
+    def reset(self) -> None:
+        self.episode, self.ep_step, self.left, self.chosen = self.episode + 1, 0, 0, None
+
+    def chance(self) -> float:
+        """The probability that the episode starting now gets a takeover."""
+        return self.prob * max(0.0, 1.0 - self.online / max(self.taper, 1))
+
+    def observe(self, progress: float, metric: float, was_expert: bool) -> None:
+        if self.chosen is None:
+            u = stream_seed(self.seed, f"intervene/episode{self.episode}") / 2.0**63
+            self.chosen = u < self.chance()
+        self.online += 1
+        self.ep_step += 1
+        if self.chosen and self.ep_step == self.after and metric > self.min_metric:
+            self.left, self.chosen = self.steps, False
+
+    def state(self) -> dict:
+        keys = ("left", "episode", "ep_step", "online", "chosen")
+        return {k: getattr(self, k) for k in keys}
+
+    def load(self, s: dict) -> None:
+        self.left, self.episode, self.ep_step = int(s["left"]), int(s["episode"]), int(s["ep_step"])
+        self.online, self.chosen = int(s["online"]), s["chosen"]
+
+
 class NoIntervener(Intervener):
     """Nobody takes over (the scratch arm, or HIL-SERL without --interventions)."""
 
@@ -99,16 +144,20 @@ class NoIntervener(Intervener):
         return False
 
 
-def make_intervener(cfg, spec, env, out: str) -> Intervening:
+def make_intervener(cfg, spec, env, out: str, seed: int = 0) -> Intervening:
     """The run's intervener: nobody (``--no-interventions``), the scripted stand-in (the task's
-    expert behind the stall rule), or a person (``--intervener human``: a live window, or
-    ``--human-replay RUN``'s recording). ``cfg``: the run config's interventions group."""
+    expert behind the stall rule, or on HIL-SERL's per-episode schedule), or a person
+    (``--intervener human``: a live window, or ``--human-replay RUN``'s recording). ``cfg``: the
+    run config's interventions group; ``seed``: the training seed (the schedule's draws)."""
     if not cfg.interventions:
         return NoIntervener()
     if cfg.intervener != "human":
-        expert = spec.make_expert()
-        return Intervener(cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_metric,
-                          expert=expert)  # fmt: skip
+        common = (cfg.intervene_patience, cfg.intervene_steps, cfg.intervene_min_metric)
+        if cfg.intervene_mode == "episode":
+            return EpisodeIntervener(*common, expert=spec.make_expert(),
+                                     after=cfg.intervene_after, prob=cfg.intervene_prob,
+                                     taper=cfg.intervene_taper, seed=seed)  # fmt: skip
+        return Intervener(*common, expert=spec.make_expert())
     from pathlib import Path
 
     from hilserl.core.io import RunFileError, safe_torch_load
