@@ -81,3 +81,16 @@ def test_bad_id(reach, tmp_path):
     spec, corr = reach
     with pytest.raises(ValueError, match="namespace/name-v0"):
         export_corrections(corr, spec, "pusher_reach-expert", tmp_path)
+
+
+@pytest.mark.parametrize("damage", ["{ not json", "[1, 2]", ""])
+def test_a_damaged_metadata_file_is_one_line_naming_it(reach, exported, damage):
+    from hilserl.core.io import RunFileError
+
+    spec, _ = reach
+    path, root = exported
+    meta = path / "data" / "metadata.json"
+    meta.write_text(damage)
+    with pytest.raises((RunFileError, ValueError)) as e:
+        load_corrections(DATASET, spec, root=root)
+    assert "metadata.json" in str(e.value) and "\n" not in str(e.value)

@@ -162,7 +162,9 @@ def _open(ref: str | Path, root):
     data = folder / "data" if (folder / "data").is_dir() else folder
     try:
         return minari.MinariDataset(data)
-    except ValueError as e:  # json's errors among them: they name no file
+    # json's errors among them (they name no file); a metadata.json that parses to a list or a
+    # number fails inside Minari with an AttributeError or TypeError
+    except (ValueError, AttributeError, TypeError, KeyError) as e:
         raise RunFileError(f"{data / 'metadata.json'}: not a readable Minari dataset "
                            f"({str(e).splitlines()[0][:120] if str(e) else type(e).__name__})"
                            ) from None  # fmt: skip
