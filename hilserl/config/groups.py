@@ -256,6 +256,12 @@ class SystemGroup:
         "learners' matmul precision: fp32, bf16 (bfloat16 matmuls under autocast; float32 "
         "weights, optimiser, losses) or auto (bf16 where the hardware has it natively)",
     )
+    update: Literal["eager", "compiled"] = opt(
+        "eager",
+        "SAC's update: eager (the reference) or compiled (one fused torch.compile'd function, "
+        "the same update to float32 rounding; compiled once a process; sac and sac_bc, fp32, "
+        "relu)",
+    )
     torch_threads: int = opt(
         1, "torch intra-op threads (1 per worker; results depend on it)", domain=(1, 256)
     )

@@ -106,6 +106,10 @@ def validate(c: RunConfig) -> None:
         raise ValueError("--classifier-extra needs --reward classifier")
     if any(not 1 <= n <= MAX_STEPS for n in c.save_at):
         raise ValueError(f"--save-at steps must be in [1, {MAX_STEPS}], got {c.save_at}")
+    fused = c.actor_objective != "awac" and c.activation == "relu" and c.precision != "bf16"
+    if c.update == "compiled" and not fused:
+        raise ValueError("--update compiled needs --actor-objective sac or sac_bc, --activation "
+                         "relu and --precision fp32; use --update eager")  # fmt: skip
     if c.scratch_set:
         sc = c.scratch_config()
         if sc.target_subset is not None and not 1 <= sc.target_subset <= sc.n_critics:

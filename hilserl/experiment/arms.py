@@ -19,6 +19,7 @@ from hilserl.config import RunConfig
 from hilserl.core.seeding import torch_gen
 from hilserl.experiment.build import Dims, make_nets, make_replay, sac_config
 from hilserl.experiment.interventions import Intervening, NoIntervener, make_intervener
+from hilserl.learners.fused_sac import FusedSAC
 from hilserl.learners.replay import Replay
 from hilserl.learners.sac import SAC
 from hilserl.tasks import TaskSpec
@@ -89,7 +90,8 @@ def make_arm(
         actor, critic = make_nets(acfg, dims, f"{name}/init")
         gen = torch_gen(cfg.seed, f"{name}/sample", cfg.device)
         target = copy.deepcopy(critic)
-    sac = SAC(actor, critic, target, sac_config(acfg), gen)
+    learner = FusedSAC if cfg.update == "compiled" else SAC  # --update: the same update, fused
+    sac = learner(actor, critic, target, sac_config(acfg), gen)
     budget = getattr(cfg, kind.budget_field)
     intervened = kind.intervened and bool(cfg.interventions)
     spare = budget if intervened else 0  # room in the permanent region for live interventions
