@@ -254,3 +254,16 @@ def test_tasks_measure_bc_trains_the_clones(hilserl_cmd):
     p = subprocess.run(args, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0 and "BC60" in p.stdout
     assert "BC60 documented" not in p.stdout
+
+
+def test_every_contact_task_has_push_power():
+    """The suite's contact tasks validate on 50 episodes, choose by success and report on 100
+    test episodes, as push does (their task pages say "push's budgets")."""
+    from hilserl import tasks
+
+    push = tasks.get("pusher_push")
+    contact = [tasks.get(n) for n in tasks.names() if "contact" in tasks.get(n).tags]
+    assert len(contact) >= 5
+    for spec in contact:
+        assert spec.budgets == push.budgets and spec.select == "success", spec.name
+        assert spec.budgets.test_episodes >= 100 and spec.budgets.eval_episodes >= 50

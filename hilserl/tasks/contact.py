@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from hilserl.tasks.arm2link import Arm2LinkEnv
-from hilserl.tasks.spec import Budgets, TaskSpec
+from hilserl.tasks.spec import TaskSpec
 
 __all__ = ["REWARD_TYPES", "ContactEnv", "contact_reward", "contact_spec", "noisy_arm_state"]
 
@@ -151,8 +151,10 @@ def contact_spec(env_cls, expert: str, calibration: dict, description: str, tags
     """The ``TaskSpec`` of a contact task whose env is ``env_cls``: its name, ``ENV_ID``,
     ``MAX_EPISODE_STEPS``, ``THRESHOLD``, ``SUCCESS_RADIUS`` and ``OBS_SCALE`` read from the
     env's module; graded on ``distance``, progress ``progress_cost``, dense by default (sparse
-    terminating on success), 20,000 online samples per arm, pusher_push's preset recommended."""
-    from hilserl.tasks.pusher_push import RECOMMENDED  # here: pusher_push imports this module
+    terminating on success), pusher_push's budgets (20,000 online samples per arm, 50 validation
+    and 100 test episodes), its checkpoint choice by success, and its preset recommended."""
+    # imported here: pusher_push imports this module
+    from hilserl.tasks.pusher_push import BUDGETS, RECOMMENDED, SELECT
 
     mod = sys.modules[env_cls.__module__]
     return TaskSpec(
@@ -167,7 +169,8 @@ def contact_spec(env_cls, expert: str, calibration: dict, description: str, tags
         progress="progress_cost",
         obs_scale=mod.OBS_SCALE,
         kwargs={"reward_type": "dense"},
-        budgets=Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000),
+        budgets=BUDGETS,
+        select=SELECT,
         calibration=calibration,
         recommended=RECOMMENDED,
         default_preset="recommended",

@@ -201,6 +201,12 @@ RECOMMENDED = {
     "utd": 2, "actor_objective": "sac_bc", "gamma": 0.97, "symmetric": True, "layer_norm": True,
     "interventions": True,
 }  # fmt: skip
+# 20,000 online samples per arm. Validation: 50 episodes per evaluation, the checkpoint chosen by
+# success (the metric breaking ties); test: 100 episodes per reported rate, so a 95 % interval on
+# one seed's success is about +-0.1 (30 episodes gave +-0.17). The contact tasks share them.
+BUDGETS = Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000, eval_episodes=50,
+                  test_episodes=100)  # fmt: skip
+SELECT = "success"
 _PUSH = {
     "entry_point": "hilserl.tasks.pusher_push:PusherPushEnv",
     "max_episode_steps": MAX_EPISODE_STEPS,
@@ -210,12 +216,8 @@ _PUSH = {
     "metric": "distance",
     "progress": "progress_cost",  # the puck-goal distance alone is flat through the approach
     "obs_scale": OBS_SCALE,
-    # 20,000 online samples per arm. Validation: 50 episodes per evaluation, the checkpoint
-    # chosen by success (the metric breaking ties); test: 100 episodes per reported rate, so a
-    # 95 % interval on one seed's success is about +-0.1 (30 episodes gave +-0.17)
-    "budgets": Budgets(hil_steps=20_000, scratch_steps=20_000, eval_interval=2_000,
-                       eval_episodes=50, test_episodes=100),  # fmt: skip
-    "select": "success",
+    "budgets": BUDGETS,
+    "select": SELECT,
     # `benchmarks/push_calibration.py`; `hilserl tasks --measure N` re-measures (tested)
     "calibration": {"random_final": 0.1298, "expert_final": 0.0021, "bc60_success": 0.31},
     # measured on seeds 0-2 (docs/studies/push.md); a plain `hilserl run --env` runs it
