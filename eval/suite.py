@@ -194,6 +194,12 @@ FOOT = ("* no calibration figure: the reference is 0 (random) or 1 (expert); "
         "see docs/suite.md")  # fmt: skip
 
 
+def _foot(suite: dict) -> list[str]:
+    """The footnote for a ``*`` reference, when a task in the table has one."""
+    refs = [t["reference"] for t in suite["tasks"]]
+    return [FOOT] if any("default" in (r["random_from"], r["expert_from"]) for r in refs) else []
+
+
 def to_text(suite: dict) -> str:
     cols = _columns()
     table = [[h for h, _ in cols], *([f(r) for _, f in cols] for r in suite["tasks"])]
@@ -202,7 +208,7 @@ def to_text(suite: dict) -> str:
     lines = [head, *("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
                      for row in table), "", agg]  # fmt: skip
     lines += ["  " + line for line in aggregate_lines(suite)]
-    return "\n".join([*lines, FOOT, *_unfinished(suite)]) + "\n"
+    return "\n".join([*lines, *_foot(suite), *_unfinished(suite)]) + "\n"
 
 
 def to_markdown(suite: dict) -> str:
@@ -216,7 +222,7 @@ def to_markdown(suite: dict) -> str:
     for arm, a in suite["aggregate"].items():
         figs = " | ".join(_interval(a[k]) for k, _ in STATS)
         lines.append(f"| {SHORT[arm]} | {figs} | {a['tasks']} | {a['runs']} |")
-    return "\n".join([*lines, "", FOOT, *_unfinished(suite)]) + "\n"
+    return "\n".join([*lines, "", *_foot(suite), *_unfinished(suite)]) + "\n"
 
 
 def to_json(suite: dict) -> str:

@@ -267,3 +267,13 @@ def test_every_contact_task_has_push_power():
     for spec in contact:
         assert spec.budgets == push.budgets and spec.select == "success", spec.name
         assert spec.budgets.test_episodes >= 100 and spec.budgets.eval_episodes >= 50
+
+
+def test_the_reference_footnote_only_when_a_task_has_a_default_reference():
+    from eval.suite import FOOT, _foot
+
+    def suite(*froms):
+        return {"tasks": [{"reference": {"random_from": a, "expert_from": b}} for a, b in froms]}
+
+    assert _foot(suite(("calibration", "calibration"))) == []
+    assert _foot(suite(("calibration", "calibration"), ("calibration", "default"))) == [FOOT]
