@@ -1,8 +1,8 @@
 """The compiled update (``--update compiled``) against the eager reference: from the same state
 and the same generator, one update of each agrees to float32 rounding in every tensor the update
 writes; the compiled function is one graph; a real run completes on it. Compiling takes tens of
-seconds a variant on a 2-core CPU, so these are slow tests (``pytest -m slow tests/test_fused.py``)
-but the config checks."""
+seconds a variant on a 2-core CPU, so those are slow tests (``pytest -m slow tests/test_fused.py``);
+the same equivalence with the pure function run uncompiled, and the config checks, run in CI."""
 
 import copy
 import json
@@ -142,3 +142,23 @@ def test_a_reach_run_on_the_compiled_update_completes(tmp_path):
     assert json.loads((out / "config.json").read_text())["update"] == "compiled"
     for arm in ("hil", "scratch"):
         assert len(m["curves"][arm]["steps"]) >= 1
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_the_hand_written_update_is_the_eager_update_uncompiled(case, monkeypatch):
+    """The same check with the pure function run as plain torch (no compile: seconds, so it runs
+    in CI): the hand-written forward and backward, Adam and Polyak against autograd's."""
+    import functools
+
+    from hilserl.learners import fused_sac
+
+    monkeypatch.setattr(fused_sac, "compiled", lambda spec: functools.partial(fused._step_, spec))
+    eager, fast, replay = _learners(**CASES[case])
+    for update_actor in (False, True):
+        batch, corr = replay.sample(B), replay.sample_corrections(B)
+        before = _tensors(eager)
+        ie = eager.update(batch, update_actor, corr)
+        jf = fast.update(batch, update_actor, corr)
+        for k in ie:
+            assert torch.allclose(ie[k], jf[k], rtol=1e-5, atol=1e-6), k
+        _assert_close(eager, fast, before, update_actor)
