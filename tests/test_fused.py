@@ -85,10 +85,9 @@ CASES = {
 }
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("case", list(CASES))
-def test_a_compiled_update_is_the_eager_update(case):
-    """UTD 2: a critic-only update, then one with the actor (and the BC term's corrections)."""
+def _two_updates(case: str):
+    """UTD 2 on both paths from one state: a critic-only update, then one with the actor (and
+    the BC term's corrections); each compared tensor for tensor. Returns the fused learner."""
     eager, fast, replay = _learners(**CASES[case])
     for update_actor in (False, True):
         batch, corr = replay.sample(B), replay.sample_corrections(B)
@@ -99,6 +98,14 @@ def test_a_compiled_update_is_the_eager_update(case):
         for k in ie:
             assert torch.allclose(ie[k], jf[k], rtol=1e-5, atol=1e-6), k
         _assert_close(eager, fast, before, update_actor)
+    return fast
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", list(CASES))
+def test_a_compiled_update_is_the_eager_update(case):
+    """UTD 2: a critic-only update, then one with the actor (and the BC term's corrections)."""
+    fast = _two_updates(case)
     # the two paths keep the same state format: the fused learner's loads into an eager one
     back = _learners(**CASES[case])[0]
     back.load_state_dict(fast.state_dict())
@@ -153,12 +160,4 @@ def test_the_hand_written_update_is_the_eager_update_uncompiled(case, monkeypatc
     from hilserl.learners import fused_sac
 
     monkeypatch.setattr(fused_sac, "compiled", lambda spec: functools.partial(fused._step_, spec))
-    eager, fast, replay = _learners(**CASES[case])
-    for update_actor in (False, True):
-        batch, corr = replay.sample(B), replay.sample_corrections(B)
-        before = _tensors(eager)
-        ie = eager.update(batch, update_actor, corr)
-        jf = fast.update(batch, update_actor, corr)
-        for k in ie:
-            assert torch.allclose(ie[k], jf[k], rtol=1e-5, atol=1e-6), k
-        _assert_close(eager, fast, before, update_actor)
+    _two_updates(case)
