@@ -10,7 +10,6 @@ import operator
 from collections.abc import Mapping, Sequence
 
 import numpy as np
-from scipy.stats import binomtest
 
 
 def _counts(k: int, n: int) -> tuple[int, int]:
@@ -37,6 +36,8 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     k, n = _counts(k, n)
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    from scipy.stats import binomtest  # here, not at the top: scipy.stats takes ~1.5 s to import
+
     ci = binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
     return float(ci.low), float(ci.high)
 

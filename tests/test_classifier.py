@@ -12,7 +12,7 @@ from hilserl import tasks
 from hilserl.config import RunConfig
 from hilserl.core.io import RunFileError, atomic_torch_save, safe_torch_load
 from hilserl.experiment import learned_reward as L
-from hilserl.experiment.run import run
+from hilserl.experiment.runner import run
 from hilserl.learners import classifier as C
 from hilserl.tasks.pusher_push import PusherPushEnv
 

@@ -147,3 +147,32 @@ def test_progress_never_pollutes_piped_output(smoke_run, hilserl_cmd):
     assert "\r" not in p.stdout and "\r" not in p.stderr and "it/s" not in p.stderr
     q = cli(hilserl_cmd, "baseline", "--policy", "random", "--episodes", 5, "--json")
     assert json.loads(q.stdout)["episodes"] == 5 and q.stderr == ""
+
+
+CHECK_BEFORE_TORCH = """
+import sys
+from hilserl.cli import main
+code = main(sys.argv[1:])
+heavy = sorted(m for m in ("torch", "scipy.stats", "torch._inductor") if m in sys.modules)
+print("exit", code, "loaded", ",".join(heavy) or "-")
+"""
+
+
+@pytest.mark.parametrize("args", [
+    ["run", "--hil-steps", "-1"],
+    ["run", "--env", "NoSuchEnv"],
+    ["sweep", "--seeds", "0", "--out", "{tmp}/sw", "--hil-steps", "-1"],
+    ["suite", "--tasks", "nosuch", "--out", "{tmp}/su"],
+    ["report", "{tmp}/missing"],
+    ["tasks", "--tag", "nosuch"],
+])  # fmt: skip
+def test_bad_flags_are_refused_before_torch_is_imported(tmp_path, args):
+    """A typo costs a second, not torch's import (several seconds on a slow core): the flags are
+    checked, and the one-line error given, before torch, scipy.stats or Inductor load."""
+    import sys
+
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    p = subprocess.run([sys.executable, "-c", CHECK_BEFORE_TORCH, *argv], capture_output=True,
+                       text=True, timeout=120)  # fmt: skip
+    assert p.stdout.strip() == "exit 2 loaded -", (p.stdout, p.stderr)
+    assert p.stderr.count("\n") == 1 and "error:" in p.stderr

@@ -53,8 +53,7 @@ def import_user_modules(ns) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hilserl.experiment import Interrupted, NumericalFault
-    from hilserl.experiment.sweep import SweepFailed
+    from hilserl.core.errors import Interrupted, NumericalFault, SweepFailed
 
     # `--env mymodule:SPEC` finds modules beside the user, as `python -m` would
     if os.getcwd() not in sys.path and "" not in sys.path:

@@ -25,9 +25,11 @@ def _config(cls, ns: argparse.Namespace):
 
 
 def cmd_run(ns: argparse.Namespace) -> int:
+    cfg = _config(RunConfig, ns)
+    # the flags are checked as run() checks them, but before torch's seconds-long import
+    cfg.resolved(cfg.task().with_reward(cfg.reward)).validate()
     from hilserl.experiment import format_summary, run
 
-    cfg = _config(RunConfig, ns)
     m = run(cfg, episode_bound=ns.episode_bound)
     print()
     print(format_summary(m))

@@ -8,8 +8,12 @@ and the rollouts labelled for a success classifier (``--reward classifier``).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import torch
+
+if TYPE_CHECKING:
+    import torch
 
 CORR_SEED_BASE = 1_000_000  # correction episode i of training seed s: BASE + 10_000 s + i
 CORR_SEEDS_PER_RUN = 10_000
@@ -29,6 +33,8 @@ def stream_seed(seed: int, stream: str) -> int:
 def torch_gen(seed: int, stream: str, device: str | torch.device) -> torch.Generator:
     """A generator for one stream, on the device of the tensors it will fill: a draw on a CUDA
     tensor needs a CUDA generator, so the device is always stated (no default to forget)."""
+    import torch  # here, so that the CLI checks its flags before paying for torch's import
+
     return torch.Generator(device=device).manual_seed(stream_seed(seed, stream))
 
 

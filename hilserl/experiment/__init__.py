@@ -4,24 +4,42 @@ One module per job: ``build`` (learners from the config and the task's spaces), 
 online arms, wired by ``make_arm``), ``corrections``, ``interventions`` (who takes over),
 ``online`` (the loop both arms run), ``tracking`` (its tape, diagnostics and checkpoints),
 ``snapshot`` (the run folder and resumes), ``hooks`` (progress, recording, signals), ``metrics``
-(the metrics.json schema), ``summary`` (the printed headline), ``run`` (the phases in order),
-``sweep`` and ``baseline``.
+(the metrics.json schema), ``summary`` (the printed headline), ``runner`` (``run``: the phases
+in order), ``sweep`` and ``baseline``. The names below are imported on first use.
 """
 
-from hilserl.core.seeding import stream_seed, torch_gen
-from hilserl.experiment.arms import Arm, make_arm
-from hilserl.experiment.build import Dims, build_prior, make_nets, make_replay, sac_config
-from hilserl.experiment.corrections import collect_corrections
-from hilserl.experiment.errors import Interrupted, NumericalFault
-from hilserl.experiment.interventions import Intervener
-from hilserl.experiment.metrics import build_metrics
-from hilserl.experiment.online import train_arm
-from hilserl.experiment.run import run
-from hilserl.experiment.summary import format_summary
-from hilserl.experiment.tracking import ArmResult
+import importlib
 
-__all__ = [
-    "Arm", "ArmResult", "Dims", "Interrupted", "Intervener", "NumericalFault", "build_metrics",
-    "build_prior", "collect_corrections", "format_summary", "make_arm", "make_nets",
-    "make_replay", "run", "sac_config", "stream_seed", "torch_gen", "train_arm",
-]  # fmt: skip
+# name -> the module that defines it; imported on first use (PEP 562), so that
+# `from hilserl.experiment.sweep import sweep` does not pay for torch and every learner
+_WHERE = {
+    "Interrupted": "hilserl.core.errors",
+    "NumericalFault": "hilserl.core.errors",
+    "stream_seed": "hilserl.core.seeding",
+    "torch_gen": "hilserl.core.seeding",
+    "Arm": "hilserl.experiment.arms",
+    "make_arm": "hilserl.experiment.arms",
+    "Dims": "hilserl.experiment.build",
+    "build_prior": "hilserl.experiment.build",
+    "make_nets": "hilserl.experiment.build",
+    "make_replay": "hilserl.experiment.build",
+    "sac_config": "hilserl.experiment.build",
+    "collect_corrections": "hilserl.experiment.corrections",
+    "Intervener": "hilserl.experiment.interventions",
+    "build_metrics": "hilserl.experiment.metrics",
+    "train_arm": "hilserl.experiment.online",
+    "run": "hilserl.experiment.runner",
+    "format_summary": "hilserl.experiment.summary",
+    "ArmResult": "hilserl.experiment.tracking",
+}
+__all__ = sorted(_WHERE)
+
+
+def __getattr__(name: str):
+    if name not in _WHERE:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(importlib.import_module(_WHERE[name]), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))

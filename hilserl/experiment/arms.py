@@ -19,30 +19,11 @@ from hilserl.config import RunConfig
 from hilserl.core.seeding import torch_gen
 from hilserl.experiment.build import Dims, make_nets, make_replay, sac_config
 from hilserl.experiment.interventions import Intervening, NoIntervener, make_intervener
+from hilserl.experiment.kinds import HIL, KINDS, SCRATCH, ArmKind, arm_config  # noqa: F401
 from hilserl.learners.fused_sac import FusedSAC
 from hilserl.learners.replay import Replay
 from hilserl.learners.sac import SAC
 from hilserl.tasks import TaskSpec
-
-
-@dataclass(frozen=True)
-class ArmKind:
-    """What sets an arm apart, as data (no string checks on its name in the loop)."""
-
-    name: str
-    primed: bool  # starts from the prior's networks, with the corrections in its replay
-    intervened: bool  # live interventions may take over (when the run has them)
-    budget_field: str  # the RunConfig field with its online budget
-
-
-HIL = ArmKind("hil", primed=True, intervened=True, budget_field="hil_steps")
-SCRATCH = ArmKind("scratch", primed=False, intervened=False, budget_field="scratch_steps")
-KINDS = {k.name: k for k in (HIL, SCRATCH)}
-
-
-def arm_config(cfg: RunConfig, name: str) -> RunConfig:
-    """The config an arm runs with: the run's, or scratch's own (``scratch_config``)."""
-    return cfg if KINDS[name].primed else cfg.scratch_config()
 
 
 @dataclass

@@ -9,10 +9,10 @@ from dataclasses import dataclass
 import torch
 
 from hilserl.config import RunConfig
+from hilserl.core.errors import NumericalFault
 from hilserl.core.seeding import stream_seed, torch_gen
 from hilserl.core.system import resolve_precision
 from hilserl.experiment.corrections import COLUMNS
-from hilserl.experiment.errors import NumericalFault
 from hilserl.learners.awac import AWACConfig, train_prior
 from hilserl.learners.nets import Actor, EnsembleCritic
 from hilserl.learners.nstep import episodes_to_windows

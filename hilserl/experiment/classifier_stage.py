@@ -87,7 +87,7 @@ class ClassifierStage:
             train = Labelled.concat([train, extra])
         clf = train_classifier(train, self.ccfg, gen, self.dims.obs_scale)
         if not all(bool(t.isfinite().all()) for t in clf.state_dict().values()):
-            from hilserl.experiment.errors import NumericalFault
+            from hilserl.core.errors import NumericalFault
 
             raise NumericalFault(f"the success classifier ({stream}) has non-finite weights")
         tau = self.cfg.classifier_tau

@@ -8,9 +8,9 @@ import sys
 from pathlib import Path
 
 from hilserl.config import RunConfig
+from hilserl.core.errors import Interrupted
 from hilserl.core.evaluate import EvalResult
 from hilserl.core.system import stop_pool
-from hilserl.experiment.errors import Interrupted
 
 
 class Hooks:

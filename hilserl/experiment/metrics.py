@@ -5,7 +5,7 @@ from __future__ import annotations
 from eval.stats import newcombe_diff_interval, steps_to_threshold
 from hilserl.config import ARMS
 from hilserl.core.evaluate import EvalResult
-from hilserl.experiment.arms import KINDS, arm_config
+from hilserl.experiment.kinds import KINDS, arm_config
 
 # 2: "dist" became "metric" in every key (a task's graded metric can be anything)
 SCHEMA = 2

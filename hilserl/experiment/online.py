@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from hilserl.core.errors import Interrupted, NumericalFault
 from hilserl.core.evaluate import Evaluator
 from hilserl.core.io import atomic_torch_save, safe_torch_load
 from hilserl.core.policies import TorchPolicy, actor_checkpoint
 from hilserl.core.seeding import seed_sets, stream_seed
 from hilserl.experiment.arms import Arm
 from hilserl.experiment.build import check_finite
-from hilserl.experiment.errors import Interrupted, NumericalFault
 from hilserl.experiment.interventions import INTERVENTIONS_FILE, Mark
 from hilserl.experiment.snapshot import (
     BUDGET,

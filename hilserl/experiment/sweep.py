@@ -20,13 +20,10 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
 from hilserl.config import RunConfig
+from hilserl.core.errors import SweepFailed  # noqa: F401  (raised here, caught by the CLI)
 from hilserl.core.io import read_json
 from hilserl.core.system import stop_pool, worker_init
 from hilserl.experiment.snapshot import config_diff, locked
-
-
-class SweepFailed(RuntimeError):
-    """Some runs of a sweep failed; the others finished and were reported."""
 
 
 def job_dir(out: Path, seed: int, swept: str = "", value=None) -> Path:

@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import NamedTuple
 
 import torch
-from torch._inductor.runtime.cache_dir_utils import default_cache_dir
 from torch.nn import functional as F
 
 from hilserl.learners.nets import LOG_STD_MAX, LOG_STD_MIN
@@ -244,6 +243,9 @@ def compiled(spec: Spec):
     """The compiled ``_step_`` for ``spec``: made once a process, reused by every later run."""
     fn = _COMPILED.get(spec)
     if fn is None:
+        # Inductor is imported here, not at the top: it adds seconds to every CLI start
+        from torch._inductor.runtime.cache_dir_utils import default_cache_dir
+
         # torch writes its /tmp default into the environment once anything asks for the
         # cache; only a folder the user chose is kept
         got = os.environ.get("TORCHINDUCTOR_CACHE_DIR")

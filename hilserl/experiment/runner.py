@@ -20,6 +20,7 @@ import torch
 
 from hilserl.config import ARMS, RunConfig
 from hilserl.core.envguard import guarded
+from hilserl.core.errors import Interrupted
 from hilserl.core.evaluate import EvalResult, Evaluator
 from hilserl.core.io import atomic_torch_save, atomic_write_json, check_finite, safe_torch_load
 from hilserl.core.policies import RandomPolicy, TorchPolicy, actor_checkpoint
@@ -28,7 +29,6 @@ from hilserl.core.system import bf16_native, resolve_precision, tune_malloc, wor
 from hilserl.experiment.arms import KINDS, arm_config, make_arm
 from hilserl.experiment.build import Dims, build_prior, check_memory, make_nets
 from hilserl.experiment.corrections import check_corrections, corrections_for
-from hilserl.experiment.errors import Interrupted
 from hilserl.experiment.hooks import Hooks
 from hilserl.experiment.inputs import check_inputs
 from hilserl.experiment.metrics import build_metrics, eval_dict
