@@ -10,7 +10,10 @@ os.environ.setdefault("MPLCONFIGDIR", str(ROOT / ".cache" / "matplotlib"))
 
 
 def pytest_collection_modifyitems(config, items):
-    """`slow` tests run only when asked for: `pytest -m slow` (CI runs the rest)."""
+    """The long real-training regression tests first, so that with a worker per core they run
+    beside the rest rather than after it; `slow` tests run only when asked for: `pytest -m slow`
+    (CI runs the rest)."""
+    items.sort(key=lambda item: "regression" not in item.keywords)  # stable: order kept otherwise
     if "slow" in (config.getoption("-m") or ""):
         return
     skip = pytest.mark.skip(reason="slow: run with -m slow")

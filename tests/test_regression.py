@@ -1,4 +1,6 @@
-"""Real-training regression tests that guard the headline. They stay in CI (~2 min)."""
+"""Real-training regression tests that guard the headline. The recommended-setting run stays in
+CI (about 2 min on a fast laptop core, 7 on a slow VM); the prior alone is also asserted by it
+(samples to threshold 0), so its own test is under `-m slow`."""
 
 import pytest
 import torch
@@ -11,6 +13,7 @@ from hilserl.experiment import Dims, build_prior, collect_corrections
 pytestmark = pytest.mark.regression
 
 
+@pytest.mark.slow  # in CI the recommended-setting run below asserts it: steps to threshold 0
 def test_awac_prior_clears_the_threshold_with_zero_online_samples():
     """Seed 0, default corrections (60 episodes) and prior budget: the prior alone is already
     below 0.10 m on the held-out validation seeds, so HIL-SERL's samples-to-threshold is 0."""

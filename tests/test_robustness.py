@@ -240,7 +240,8 @@ def test_sigterm_keeps_finished_artefacts_and_resume_matches_uninterrupted(tmp_p
         text=True,
     )
     deadline = time.time() + 120
-    while not (cut / "state" / "scratch.pt").exists():  # the HIL arm is done, scratch under way
+    # both arms (two processes) have written a snapshot: the cut lands mid-run on either one
+    while not all((cut / "state" / f"{arm}.pt").exists() for arm in ("hil", "scratch")):
         assert proc.poll() is None and time.time() < deadline, proc.communicate()
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)
@@ -250,8 +251,9 @@ def test_sigterm_keeps_finished_artefacts_and_resume_matches_uninterrupted(tmp_p
     assert not (cut / "metrics.json").exists()
     for name in ("config.json", "corrections.pt", "prior_actor.pt"):
         assert (cut / name).is_file()
-    # a finished arm's state survives intact and loads
-    torch.load(cut / "state" / "hil.pt", weights_only=True)
+    # each arm's last snapshot survives intact and loads
+    for arm in ("hil", "scratch"):
+        torch.load(cut / "state" / f"{arm}.pt", weights_only=True)
 
     p = subprocess.run(
         [*hilserl_cmd, "run", *SMALL, "--out", str(cut), "--resume"], capture_output=True, text=True
