@@ -93,7 +93,8 @@ class Operator:
     def __init__(self, env):
         self.env = env
         self.win = None
-        for _ in range(300):  # the run trains its prior first: wait for the window
+        deadline = time.time() + 300  # the run trains its prior first (slow beside a 2nd worker)
+        while time.time() < deadline:
             p = subprocess.run(["xdotool", "search", "--name", WINDOW_TITLE], env=env,
                                capture_output=True, text=True)  # fmt: skip
             if p.stdout.strip():
