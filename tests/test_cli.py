@@ -161,6 +161,7 @@ print("exit", code, "loaded", ",".join(heavy) or "-")
 @pytest.mark.parametrize("args", [
     ["run", "--hil-steps", "-1"],
     ["run", "--env", "NoSuchEnv"],
+    ["run", "--residual", "--update", "compiled"],
     ["sweep", "--seeds", "0", "--out", "{tmp}/sw", "--hil-steps", "-1"],
     ["suite", "--tasks", "nosuch", "--out", "{tmp}/su"],
     ["report", "{tmp}/missing"],

@@ -129,6 +129,10 @@ class OnlineGroup:
         "min", "actor's reduction of the ensemble: min (SAC) or mean (RLPD)"
     )
     actor_objective: Literal["sac", "awac", "sac_bc"] | None = ref("sac", "online actor objective")
+    residual: bool | None = ref(
+        False, "HIL-SERL's actor as residual RL on the frozen prior: tanh(prior mean + a learned "
+        "residual), the residual's output layer zero at the start (scratch unaffected)",
+    )  # fmt: skip
     bc_weight: float | None = ref(
         1.0, "sac_bc: initial weight of the BC term on corrections", domain=(0, 1e6)
     )

@@ -11,7 +11,7 @@ import numpy as np
 import torch
 
 from hilserl.core.io import ACTOR_FORMAT, RunFileError, load_module, read_json
-from hilserl.learners.nets import Actor
+from hilserl.learners.nets import Actor, ResidualActor
 
 POLICY_NAMES = ("expert", "prior", "hil", "scratch", "random")
 
@@ -43,7 +43,8 @@ class TorchPolicy:
 
 
 def actor_checkpoint(actor: Actor, cfg, extra: dict | None = None) -> dict:
-    """Everything needed to rebuild the actor: tensors plus plain metadata (weights_only-safe)."""
+    """Everything needed to rebuild the actor: tensors plus plain metadata (weights_only-safe).
+    A residual actor's base has the run's architecture too (it is the run's prior)."""
     return {
         "format": ACTOR_FORMAT,
         "env_id": cfg.env_id,
@@ -51,6 +52,7 @@ def actor_checkpoint(actor: Actor, cfg, extra: dict | None = None) -> dict:
         "act_dim": actor.act_dim,
         "hidden": [int(h) for h in cfg.hidden],
         "activation": cfg.activation,
+        "residual": isinstance(actor, ResidualActor),
         "state_dict": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
         **(extra or {}),
     }
@@ -71,7 +73,9 @@ def load_actor(
             )
 
     def build(ck: dict) -> Actor:
-        return Actor(int(ck["obs_dim"]), int(ck["act_dim"]), tuple(ck["hidden"]), ck["activation"])
+        dims, hidden = (int(ck["obs_dim"]), int(ck["act_dim"])), tuple(ck["hidden"])
+        actor = Actor(*dims, hidden, ck["activation"])
+        return ResidualActor(actor, hidden, ck["activation"]) if ck.get("residual") else actor
 
     return load_module(path, ACTOR_FORMAT, "actor checkpoint", build, check)[0]
 

@@ -17,7 +17,7 @@ import gymnasium as gym
 
 from hilserl.config import RunConfig
 from hilserl.core.seeding import torch_gen
-from hilserl.experiment.build import Dims, make_nets, make_replay, sac_config
+from hilserl.experiment.build import Dims, make_nets, make_replay, residual_actor, sac_config
 from hilserl.experiment.interventions import Intervening, NoIntervener, make_intervener
 from hilserl.experiment.kinds import HIL, KINDS, SCRATCH, ArmKind, arm_config  # noqa: F401
 from hilserl.learners.fused_sac import FusedSAC
@@ -66,6 +66,8 @@ def make_arm(
         if prior is None:
             raise ValueError(f"arm {name!r} starts from the prior: pass prior=(actor, critics)")
         actor, critic, target = (copy.deepcopy(n) for n in prior)
+        if acfg.residual:  # the prior's actor frozen under a residual that starts at zero
+            actor = residual_actor(acfg, dims, actor, f"{name}/residual")
         gen = torch_gen(cfg.seed, f"{name}/sample", cfg.device)
     else:
         actor, critic = make_nets(acfg, dims, f"{name}/init")

@@ -14,7 +14,7 @@ from hilserl.core.seeding import stream_seed, torch_gen
 from hilserl.core.system import resolve_precision
 from hilserl.experiment.corrections import COLUMNS
 from hilserl.learners.awac import AWACConfig, train_prior
-from hilserl.learners.nets import Actor, EnsembleCritic
+from hilserl.learners.nets import Actor, EnsembleCritic, ResidualActor
 from hilserl.learners.nstep import episodes_to_windows
 from hilserl.learners.replay import Replay
 from hilserl.learners.sac import SACConfig
@@ -59,6 +59,22 @@ def make_nets(cfg: RunConfig, dims: Dims, stream: str) -> tuple[Actor, EnsembleC
     actor = Actor(o, a, hidden, cfg.activation, cfg.log_std_init, gen, s)
     critic = EnsembleCritic(o, a, cfg.n_critics, hidden, cfg.activation, cfg.layer_norm, gen, s)
     return actor.to(cfg.device), critic.to(cfg.device)
+
+
+def residual_actor(cfg: RunConfig, dims: Dims, base: Actor, stream: str) -> ResidualActor:
+    """``--residual``: a residual actor on ``base`` (frozen, not copied), the run's architecture."""
+    gen = torch_gen(cfg.seed, stream, "cpu")
+    actor = ResidualActor(
+        base, tuple(cfg.hidden), cfg.activation, cfg.log_std_init, gen, dims.obs_scale
+    )
+    return actor.to(cfg.device)
+
+
+def actor_shell(cfg: RunConfig, dims: Dims, primed: bool) -> Actor:
+    """An actor of an arm's architecture (a residual one for a primed arm with --residual), for
+    loading a state dict into."""
+    actor, _ = make_nets(cfg, dims, "eval/shell")
+    return residual_actor(cfg, dims, actor, "eval/shell") if primed and cfg.residual else actor
 
 
 # the learner configs' keys are the run config's, except the one learning rate both nets share

@@ -27,7 +27,7 @@ from hilserl.core.policies import RandomPolicy, TorchPolicy, actor_checkpoint
 from hilserl.core.seeding import seed_sets, stream_seed
 from hilserl.core.system import bf16_native, resolve_precision, tune_malloc, worker_init
 from hilserl.experiment.arms import KINDS, arm_config, make_arm
-from hilserl.experiment.build import Dims, build_prior, check_memory, make_nets
+from hilserl.experiment.build import Dims, actor_shell, build_prior, check_memory, make_nets
 from hilserl.experiment.corrections import check_corrections, corrections_for
 from hilserl.experiment.hooks import Hooks
 from hilserl.experiment.inputs import check_inputs
@@ -310,7 +310,7 @@ def _test_eval(cfg, dims, results: dict, prior_test, test, out: Path, wall: dict
         kind, acfg = KINDS[name], arm_config(cfg, name)  # its own architecture
         for which, sd in (("best", r.best_actor), ("final", r.final_actor),
                           ("online", r.online_best_actor)):  # fmt: skip
-            pol, _ = make_nets(acfg, dims, "eval/shell")
+            pol = actor_shell(acfg, dims, kind.primed)
             pol.load_state_dict(sd)
             tests[f"{name}_{which}"] = eval_dict(test(TorchPolicy(pol)))
             if which == "final":
@@ -331,7 +331,7 @@ def _artefacts(cfg, spec, dims, m, results, tests, hooks, out: Path, seeds) -> N
         hooks.rec.log_final(rates)
         for arm in results:
             acfg = arm_config(cfg, arm)
-            pol, _ = make_nets(acfg, dims, "eval/shell")
+            pol = actor_shell(acfg, dims, KINDS[arm].primed)
             pol.load_state_dict(results[arm].best_actor)
             env = spec.make_env(cfg.success_radius)
             hooks.rec.log_rollout(arm, env, TorchPolicy(pol), seeds["test"].start)

@@ -29,8 +29,7 @@ class DeterministicActor(nn.Module):
         self.actor = actor
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        a = self.actor
-        return torch.tanh(a.mean(a.trunk(obs / a.obs_scale)))
+        return torch.tanh(self.actor.pre_tanh_mean(obs))  # a residual actor's base included
 
 
 def _require():

@@ -1,4 +1,5 @@
-"""Networks shared by every learner: a tanh-squashed Gaussian actor and an ensemble of Q critics.
+"""Networks shared by every learner: a tanh-squashed Gaussian actor (and its residual form on a
+frozen base policy) and an ensemble of Q critics.
 
 The critics are one module holding all E members as stacked weight tensors, so the ensemble's
 forward pass is a few batched matmuls (``torch.baddbmm``) instead of E separate MLPs: the
@@ -114,9 +115,48 @@ class Actor(nn.Module):
         log-probability: acting needs only the action."""
         return torch.tanh(self._noisy(obs, gen)[3])
 
+    def pre_tanh_mean(self, obs: torch.Tensor) -> torch.Tensor:
+        """The Gaussian's mean before the squash: ``tanh`` of it is the deterministic action."""
+        return self.mean(self.trunk(obs / self.obs_scale))
+
     @torch.no_grad()
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.mean(self.trunk(obs / self.obs_scale)))
+        return torch.tanh(self.pre_tanh_mean(obs))
+
+
+class ResidualActor(Actor):
+    """Residual RL on a frozen base policy (Silver et al. 2018; Johannink et al. 2019): the
+    pre-tanh mean is the base's plus a learned residual, ``a = tanh(mu_base(s) + mu_res(s) +
+    sigma(s) eps)``, with the residual's own trunk and log-std head.
+
+    The residual's mean layer starts at zero, so the policy starts as the base's deterministic
+    action; the base's weights are frozen (no gradient, no optimiser state) and travel in the
+    state dict under ``base.``. The log-probability is the squashed Gaussian's, as for ``Actor``.
+    """
+
+    def __init__(
+        self,
+        base: Actor,
+        hidden: tuple[int, ...] = (256, 256),
+        act: str = "relu",
+        log_std_init: float = -3.0,
+        gen: torch.Generator | None = None,
+        obs_scale=None,
+    ):
+        super().__init__(base.obs_dim, base.act_dim, hidden, act, log_std_init, gen, obs_scale)
+        with torch.no_grad():
+            self.mean.weight.zero_()
+            self.mean.bias.zero_()
+        self.base = base.requires_grad_(False)
+
+    def dist_params(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        mean, log_std = super().dist_params(obs)
+        with torch.no_grad():
+            base = self.base.pre_tanh_mean(obs).float()
+        return base + mean, log_std
+
+    def pre_tanh_mean(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.base.pre_tanh_mean(obs) + super().pre_tanh_mean(obs)
 
 
 def squashed_log_prob(pre: torch.Tensor, eps: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
