@@ -166,6 +166,11 @@ print("exit", code, "loaded", ",".join(heavy) or "-")
     ["suite", "--tasks", "nosuch", "--out", "{tmp}/su"],
     ["report", "{tmp}/missing"],
     ["tasks", "--tag", "nosuch"],
+    ["baseline", "--policy", "nosuch"],
+    ["baseline", "--episodes", "0"],
+    ["grade", "--policy", "expert", "--episodes", "0"],
+    ["render", "--out", "{tmp}/v.avi"],
+    ["render", "--size", "1", "--out", "{tmp}/v.mp4"],
 ])  # fmt: skip
 def test_bad_flags_are_refused_before_torch_is_imported(tmp_path, args):
     """A typo costs a second, not torch's import (several seconds on a slow core): the flags are

@@ -73,9 +73,11 @@ def cmd_tasks(ns: argparse.Namespace) -> int:
 
 
 def cmd_baseline(ns: argparse.Namespace) -> int:
+    cfg = _config(BaselineConfig, ns)
+    cfg.validate()  # before torch loads
+
     from hilserl.experiment.baseline import baseline
 
-    cfg = _config(BaselineConfig, ns)
     res = baseline(cfg)
     if cfg.json:
         print(json.dumps(res, sort_keys=True))
@@ -146,12 +148,14 @@ def cmd_grade(ns: argparse.Namespace) -> int:
         check_outputs,
         compare,
         grade,
+        grading_seeds,
         load_graded_policy,
         summary,
     )
 
     spec = guarded(tasks.get(ns.env_id), ns.episode_bound)  # a third-party env: checked
     check_outputs(ns.json, ns.leaderboard)
+    grading_seeds(spec, ns.episodes)  # --episodes refused before a policy (and torch) loads
     g = grade(spec, load_graded_policy(ns.policy, spec), ns.episodes, ns.name or ns.policy)
     if ns.against:
         other = grade(spec, load_graded_policy(ns.against, spec), ns.episodes, ns.against)
@@ -234,11 +238,6 @@ def _raise_interrupt(signum, frame):
 
 
 def cmd_render(ns: argparse.Namespace) -> int:
-    from hilserl import tasks
-    from hilserl.core.io import RunFileError
-    from hilserl.core.policies import load_policy, run_task
-    from hilserl.viewing.render import render_rollouts
-
     names = [n.strip() for n in ns.policy.split(",") if n.strip()]
     if not names:
         raise CliError("--policy needs at least one name")
@@ -255,6 +254,11 @@ def cmd_render(ns: argparse.Namespace) -> int:
         raise CliError(f"--size must be in [2, 4096], got {ns.size}")
     if ns.seed < 0:
         raise CliError(f"--seed must be >= 0, got {ns.seed}")
+    from hilserl import tasks  # the flags checked: now the task, torch and the renderer
+    from hilserl.core.io import RunFileError
+    from hilserl.core.policies import load_policy, run_task
+    from hilserl.viewing.render import render_rollouts
+
     try:
         spec = tasks.get(ns.env) if ns.env else (run_task(ns.run) if ns.run else None)
         spec = spec if spec is not None else tasks.get("pusher_reach")

@@ -163,3 +163,14 @@ class BaselineConfig:
     seed_start: int = opt(EVAL_SEED_START, "first env seed")
     success_radius: float | None = opt(None, "success radius [task default]")
     json: bool = opt(False, "print one JSON object instead of text")
+
+    def validate(self) -> None:
+        """Raise ValueError (one clear line) for a bad flag; needs no torch."""
+        if self.policy not in ("random", "expert"):
+            raise ValueError(f"--policy must be random or expert, got {self.policy!r}")
+        if self.episodes < 1:
+            raise ValueError(f"--episodes must be >= 1, got {self.episodes}")
+        if self.seed_start < 0:
+            raise ValueError(f"--seed-start must be >= 0, got {self.seed_start}")
+        if self.success_radius is not None and not self.success_radius > 0:
+            raise ValueError(f"--success-radius must be > 0, got {self.success_radius}")

@@ -12,16 +12,9 @@ from hilserl.core.policies import load_policy
 
 def baseline(cfg: BaselineConfig, chunk: int = 100) -> dict:
     """Roll out ``cfg.policy`` on ``cfg.episodes`` consecutive seeds; batched in chunks."""
-    if cfg.policy not in ("random", "expert"):
-        raise ValueError(f"--policy must be random or expert, got {cfg.policy!r}")
-    if cfg.episodes < 1:
-        raise ValueError(f"--episodes must be >= 1, got {cfg.episodes}")
-    if cfg.seed_start < 0:
-        raise ValueError(f"--seed-start must be >= 0, got {cfg.seed_start}")
+    cfg.validate()
     spec = tasks.get(cfg.env_id)
     radius = spec.success_radius if cfg.success_radius is None else cfg.success_radius
-    if not radius > 0:
-        raise ValueError(f"--success-radius must be > 0, got {radius}")
     policy = load_policy(cfg.policy, seed=cfg.seed_start, task=spec)
     dists, rets, wins = [], [], []
     for lo in range(0, cfg.episodes, chunk):
