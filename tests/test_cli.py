@@ -162,6 +162,8 @@ print("exit", code, "loaded", ",".join(heavy) or "-")
     ["run", "--hil-steps", "-1"],
     ["run", "--env", "NoSuchEnv"],
     ["run", "--residual", "--update", "compiled"],
+    ["run", "--ibrl", "--update", "compiled"],
+    ["run", "--ibrl", "--residual"],
     ["sweep", "--seeds", "0", "--out", "{tmp}/sw", "--hil-steps", "-1"],
     ["suite", "--tasks", "nosuch", "--out", "{tmp}/su"],
     ["report", "{tmp}/missing"],

@@ -133,6 +133,10 @@ class OnlineGroup:
         False, "HIL-SERL's actor as residual RL on the frozen prior: tanh(prior mean + a learned "
         "residual), the residual's output layer zero at the start (scratch unaffected)",
     )  # fmt: skip
+    ibrl: bool | None = ref(
+        False, "IBRL: the frozen prior proposes an action beside HIL-SERL's actor; the one the "
+        "critics value higher acts, is evaluated and bootstraps the TD target (scratch unaffected)",
+    )  # fmt: skip
     bc_weight: float | None = ref(
         1.0, "sac_bc: initial weight of the BC term on corrections", domain=(0, 1e6)
     )

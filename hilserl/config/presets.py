@@ -107,8 +107,10 @@ def validate(c: RunConfig) -> None:
     if any(not 1 <= n <= MAX_STEPS for n in c.save_at):
         raise ValueError(f"--save-at steps must be in [1, {MAX_STEPS}], got {c.save_at}")
     fused = c.actor_objective != "awac" and c.activation == "relu" and c.precision != "bf16"
-    if c.update == "compiled" and c.residual:
-        raise ValueError("--residual needs --update eager (compiled is the plain actor's update)")
+    if c.update == "compiled" and (c.residual or c.ibrl):
+        raise ValueError("--residual and --ibrl need --update eager (compiled is plain SAC's)")
+    if c.residual and c.ibrl:
+        raise ValueError("--residual and --ibrl are two uses of the prior: pick one")
     if c.update == "compiled" and not fused:
         raise ValueError("--update compiled needs --actor-objective sac or sac_bc, --activation "
                          "relu and --precision fp32; use --update eager")  # fmt: skip

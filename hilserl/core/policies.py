@@ -11,7 +11,8 @@ import numpy as np
 import torch
 
 from hilserl.core.io import ACTOR_FORMAT, RunFileError, load_module, read_json
-from hilserl.learners.nets import Actor, ResidualActor
+from hilserl.learners.ibrl import ProposalPolicy
+from hilserl.learners.nets import Actor, EnsembleCritic, ResidualActor
 
 POLICY_NAMES = ("expert", "prior", "hil", "scratch", "random")
 
@@ -44,7 +45,11 @@ class TorchPolicy:
 
 def actor_checkpoint(actor: Actor, cfg, extra: dict | None = None) -> dict:
     """Everything needed to rebuild the actor: tensors plus plain metadata (weights_only-safe).
-    A residual actor's base has the run's architecture too (it is the run's prior)."""
+    A residual actor's base, and IBRL's proposal, have the run's architecture too (each is the
+    run's prior); IBRL's critics are the run's ensemble."""
+    ibrl = isinstance(actor, ProposalPolicy)
+    critics = {"n_critics": cfg.n_critics, "layer_norm": bool(cfg.layer_norm),
+               "actor_q": actor.actor_q} if ibrl else None  # fmt: skip
     return {
         "format": ACTOR_FORMAT,
         "env_id": cfg.env_id,
@@ -53,6 +58,7 @@ def actor_checkpoint(actor: Actor, cfg, extra: dict | None = None) -> dict:
         "hidden": [int(h) for h in cfg.hidden],
         "activation": cfg.activation,
         "residual": isinstance(actor, ResidualActor),
+        "ibrl": critics,
         "state_dict": {k: v.detach().cpu().clone() for k, v in actor.state_dict().items()},
         **(extra or {}),
     }
@@ -73,9 +79,16 @@ def load_actor(
             )
 
     def build(ck: dict) -> Actor:
-        dims, hidden = (int(ck["obs_dim"]), int(ck["act_dim"])), tuple(ck["hidden"])
-        actor = Actor(*dims, hidden, ck["activation"])
-        return ResidualActor(actor, hidden, ck["activation"]) if ck.get("residual") else actor
+        dims = int(ck["obs_dim"]), int(ck["act_dim"])
+        hidden, act = tuple(ck["hidden"]), ck["activation"]
+        actor = Actor(*dims, hidden, act)
+        if ck.get("residual"):
+            return ResidualActor(actor, hidden, act)
+        if ck.get("ibrl"):
+            q = ck["ibrl"]
+            critic = EnsembleCritic(*dims, int(q["n_critics"]), hidden, act, bool(q["layer_norm"]))
+            return ProposalPolicy(actor, Actor(*dims, hidden, act), critic, q["actor_q"])
+        return actor
 
     return load_module(path, ACTOR_FORMAT, "actor checkpoint", build, check)[0]
 

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
+import torch
 
 from hilserl.config import RunConfig
 from hilserl.core.seeding import torch_gen
@@ -21,6 +22,7 @@ from hilserl.experiment.build import Dims, make_nets, make_replay, residual_acto
 from hilserl.experiment.interventions import Intervening, NoIntervener, make_intervener
 from hilserl.experiment.kinds import HIL, KINDS, SCRATCH, ArmKind, arm_config  # noqa: F401
 from hilserl.learners.fused_sac import FusedSAC
+from hilserl.learners.ibrl import ProposalPolicy
 from hilserl.learners.replay import Replay
 from hilserl.learners.sac import SAC
 from hilserl.tasks import TaskSpec
@@ -41,6 +43,7 @@ class Arm:
     budget: int
     learning_starts: int
     state_path: Path
+    policy: torch.nn.Module  # what acts and is evaluated: the actor, or IBRL's ProposalPolicy
 
     @property
     def name(self) -> str:
@@ -74,7 +77,13 @@ def make_arm(
         gen = torch_gen(cfg.seed, f"{name}/sample", cfg.device)
         target = copy.deepcopy(critic)
     learner = FusedSAC if cfg.update == "compiled" else SAC  # --update: the same update, fused
-    sac = learner(actor, critic, target, sac_config(acfg), gen)
+    if kind.primed and acfg.ibrl:  # the prior's actor, frozen, proposes beside the learner's
+        proposal = copy.deepcopy(prior[0]).requires_grad_(False)
+        sac = learner(actor, critic, target, sac_config(acfg), gen, proposal=proposal)
+        policy = ProposalPolicy(actor, proposal, critic, acfg.actor_q)
+    else:
+        sac = learner(actor, critic, target, sac_config(acfg), gen)
+        policy = sac.actor
     budget = getattr(cfg, kind.budget_field)
     intervened = kind.intervened and bool(cfg.interventions)
     spare = budget if intervened else 0  # room in the permanent region for live interventions
@@ -90,5 +99,5 @@ def make_arm(
     return Arm(
         kind, acfg, spec, sac, replay, env, intervener, intervened, budget,
         learning_starts=0 if kind.primed else acfg.learning_starts,
-        state_path=state_path or Path(cfg.out) / "state" / f"{name}.pt",
+        state_path=state_path or Path(cfg.out) / "state" / f"{name}.pt", policy=policy,
     )  # fmt: skip

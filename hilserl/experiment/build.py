@@ -70,11 +70,17 @@ def residual_actor(cfg: RunConfig, dims: Dims, base: Actor, stream: str) -> Resi
     return actor.to(cfg.device)
 
 
-def actor_shell(cfg: RunConfig, dims: Dims, primed: bool) -> Actor:
-    """An actor of an arm's architecture (a residual one for a primed arm with --residual), for
-    loading a state dict into."""
-    actor, _ = make_nets(cfg, dims, "eval/shell")
-    return residual_actor(cfg, dims, actor, "eval/shell") if primed and cfg.residual else actor
+def actor_shell(cfg: RunConfig, dims: Dims, primed: bool) -> torch.nn.Module:
+    """An arm's deployed policy, for loading a state dict into: the actor, or for a primed arm a
+    residual one (--residual) or IBRL's actor, proposal and critics (--ibrl)."""
+    actor, critic = make_nets(cfg, dims, "eval/shell")
+    if primed and cfg.residual:
+        return residual_actor(cfg, dims, actor, "eval/shell")
+    if primed and cfg.ibrl:
+        from hilserl.learners.ibrl import ProposalPolicy
+
+        return ProposalPolicy(actor, make_nets(cfg, dims, "eval/shell")[0], critic, cfg.actor_q)
+    return actor
 
 
 # the learner configs' keys are the run config's, except the one learning rate both nets share

@@ -75,7 +75,7 @@ def train_arm(arm: Arm, evaluator: Evaluator, hooks) -> ArmResult:
         if step in cfg.save_at:
             st.save_budget(step)
     bar.close()
-    st.tracker.final(sac.actor)
+    st.tracker.final(arm.policy)
     st.save(arm.budget, obs, True)
     st.res.wall += time.perf_counter() - st.t0
     st.write_interventions()
@@ -91,7 +91,7 @@ class ArmState:
         self.tape = EpisodeTape(arm.env)
         self.act_dim = arm.env.action_space.shape[0]
         self.rng = np.random.default_rng(stream_seed(arm.cfg.seed, f"{arm.name}/warmup"))
-        self.policy = TorchPolicy(arm.sac.actor, arm.sac.gen)
+        self.policy = TorchPolicy(arm.policy, arm.sac.gen)
         self.res, self.step, self.done = ArmResult(), 0, False
         self.tracker, self.meter = CheckpointTracker(self.res, self.arm.cfg.select), DiagMeter()
         self.audit = getattr(arm.env, "audit", None)  # --reward classifier's claims vs truth
@@ -165,7 +165,7 @@ class ArmState:
 
     # ---- evaluation and checkpoints ------------------------------------------------------------
     def evaluate(self, step: int) -> None:
-        r = self.evaluator(TorchPolicy(self.arm.sac.actor))
+        r = self.evaluator(TorchPolicy(self.arm.policy))
         c, res = self.res.curve, self.res
         c["steps"].append(step)
         c["metric"].append(r.mean_metric)
@@ -176,7 +176,7 @@ class ArmState:
         means = self.meter.flush(res.diag, step)
         if self.audit is not None:
             self.audit.flush(res.reward_audit, step)
-        self.tracker.observe(step, r.success_rate, r.mean_metric, self.arm.sac.actor)
+        self.tracker.observe(step, r.success_rate, r.mean_metric, self.arm.policy)
         self.hooks.on_eval(self.arm.name, step, r, diag=means)
 
     def save_budget(self, step: int) -> None:
@@ -184,7 +184,7 @@ class ArmState:
         validation-best so far (what it would report as best), for budget curves."""
         folder = Path(self.arm.cfg.out) / BUDGET
         folder.mkdir(exist_ok=True)
-        actor, cfg = self.arm.sac.actor, self.arm.cfg
+        actor, cfg = self.arm.policy, self.arm.cfg
         best = _like(actor, self.res.best_actor)
         for which, net, at in (("final", actor, step), ("best", best, self.res.best_step)):
             extra = {"online_step": at, "budget": step}  # actor_checkpoint copies the tensors

@@ -29,7 +29,7 @@ class DeterministicActor(nn.Module):
         self.actor = actor
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.actor.pre_tanh_mean(obs))  # a residual actor's base included
+        return self.actor.deterministic(obs)  # a residual's base, IBRL's choice included
 
 
 def _require():

@@ -79,14 +79,16 @@ class SAC:
         critic_target: EnsembleCritic,
         cfg: SACConfig,
         gen: torch.Generator,
+        proposal: Actor | None = None,
     ):
+        """``proposal``: IBRL's frozen policy, whose action competes in the TD target."""
         if cfg.actor_objective not in ACTOR_OBJECTIVES:
             raise ValueError(f"actor_objective must be one of {ACTOR_OBJECTIVES}")
         if cfg.actor_q not in ("min", "mean"):
             raise ValueError("actor_q must be 'min' or 'mean'")
         self.actor, self.critic, self.critic_target = actor, critic, critic_target
         self.critic_target.requires_grad_(False)
-        self.cfg, self.gen = cfg, gen
+        self.cfg, self.gen, self.proposal = cfg, gen, proposal
         device = next(actor.parameters()).device
         self.actor_opt = flat_adam(actor, cfg.actor_lr)
         self.critic_opt = flat_adam(critic, cfg.critic_lr)
@@ -150,9 +152,8 @@ class SAC:
         c = self.cfg
         alpha = self.alpha
         with autocast(c.precision, alpha.device):
-            target = td_target(
-                self.actor, self.critic_target, batch, c.gamma, self.gen, alpha, c.target_subset
-            )
+            target = td_target(self.actor, self.critic_target, batch, c.gamma, self.gen, alpha,
+                               c.target_subset, self.proposal)  # fmt: skip
             q_loss, q_mean = critic_loss(self.critic, batch, target)
         self.critic_opt.zero_grad()
         q_loss.backward()
