@@ -61,13 +61,37 @@ def test_headless_says_so_in_one_line(tmp_path):
     assert not (tmp_path / "r").exists()
 
 
+VIEWER_ON_A_DEAD_DISPLAY = """
+from hilserl import tasks
+from hilserl.viewing.human import Viewer
+try:
+    Viewer(tasks.get("pusher_push").make_env())
+except OSError as e:
+    print("OSError:", e)
+"""
+
+
+def test_a_window_that_cannot_be_opened_is_an_oserror_naming_the_display():
+    """The viewer's own failure (the display went away after the CLI's check) is an OSError, so
+    the CLI prints it as one line; it was a RuntimeError traceback."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "WAYLAND_DISPLAY")}
+    env["DISPLAY"] = ":987"  # no server there
+    p = subprocess.run([sys.executable, "-c", VIEWER_ON_A_DEAD_DISPLAY], env=env,
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert p.stdout.startswith("OSError: cannot open a window on DISPLAY=':987'"), p.stderr
+    assert "Failed to open display" in p.stdout and "GLFWError" not in p.stderr
+
+
 @pytest.fixture(scope="module")
 def display():
     if not (shutil.which("Xvfb") and shutil.which("xdotool")):
         pytest.skip("needs Xvfb and xdotool (apt-get install xvfb xdotool)")
     r, w = os.pipe()  # Xvfb picks a free display number and writes it here
     xvfb = subprocess.Popen(
-        ["Xvfb", "-displayfd", str(w), "-screen", "0", "800x700x24", "-nolisten", "tcp"],
+        # -noreset: without it the server resets each time its last client (an xdotool poll)
+        # leaves, and a run connecting then fails with "X11: Failed to open display"
+        ["Xvfb", "-displayfd", str(w), "-screen", "0", "800x700x24", "-nolisten", "tcp",
+         "-noreset"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, pass_fds=(w,),
     )  # fmt: skip
     os.close(w)
@@ -90,11 +114,14 @@ def display():
 class Operator:
     """xdotool on the viewer's window, as a person's hands."""
 
-    def __init__(self, env):
+    def __init__(self, env, proc: subprocess.Popen | None = None):
         self.env = env
         self.win = None
         deadline = time.time() + 300  # the run trains its prior first (slow beside a 2nd worker)
         while time.time() < deadline:
+            if proc is not None and proc.poll() is not None:  # the run ended without a window
+                raise AssertionError(f"the run exited {proc.returncode} before its viewer "
+                                     f"appeared:\n{proc.stderr.read()}")  # fmt: skip
             p = subprocess.run(["xdotool", "search", "--name", WINDOW_TITLE], env=env,
                                capture_output=True, text=True)  # fmt: skip
             if p.stdout.strip():
@@ -115,7 +142,7 @@ def _session(env, out: Path, script, *extra):
             "--interventions", "human", "--out", out, *extra]  # fmt: skip
     proc = subprocess.Popen([sys.executable, "-m", "hilserl.cli", *map(str, args)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
-    script(Operator(env))
+    script(Operator(env, proc))
     stdout, stderr = proc.communicate(timeout=180)
     return proc.returncode, stderr
 
@@ -127,7 +154,7 @@ def _drive(op: Operator) -> None:
     time.sleep(0.4)
     op.key("keyup", "Right")
     op.key("keyup", "space")  # hand back
-    time.sleep(0.4)
+    time.sleep(1.2)  # several policy steps, even when the software-rendered window lags
     op.do("mousemove", "--window", op.win, "200", "300")  # take over with the mouse
     op.do("mousedown", "--window", op.win, "1")
     time.sleep(0.4)

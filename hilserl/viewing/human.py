@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
 
 import numpy as np
 import torch
@@ -143,12 +144,17 @@ class Viewer:
         import mujoco
 
         self.glfw, self.mj = glfw, mujoco
-        if not glfw.init():
-            raise RuntimeError("cannot open a window: GLFW failed to initialise")
-        self.win = glfw.create_window(WINDOW, WINDOW, title, None, None)
+        with warnings.catch_warnings(record=True) as seen:  # GLFW's reasons, for the one line
+            warnings.simplefilter("always", glfw.GLFWError)
+            ok = glfw.init()
+            self.win = glfw.create_window(WINDOW, WINDOW, title, None, None) if ok else None
+        why = "; ".join(str(w.message) for w in seen if issubclass(w.category, glfw.GLFWError))
+        where = f"DISPLAY={os.environ.get('DISPLAY', '')!r}"
+        if not ok:  # OSError: the CLI's one-line error, not a traceback
+            raise OSError(f"cannot open a window on {where}: GLFW failed to initialise ({why})")
         if not self.win:
             glfw.terminate()
-            raise RuntimeError("cannot open a window (no OpenGL on this display?)")
+            raise OSError(f"cannot open a window on {where} (no OpenGL on this display?) ({why})")
         glfw.make_context_current(self.win)
         glfw.swap_interval(0)
         u = env.unwrapped
