@@ -9,16 +9,14 @@ import sys
 import pytest
 import torch
 
-from hilserl.config import RunConfig, seed_sets
-from hilserl.core.evaluate import Evaluator
 from hilserl.core.policies import actor_checkpoint, load_actor
-from hilserl.experiment import Dims, collect_corrections, make_arm, make_nets, train_arm
+from hilserl.experiment import train_arm
 from hilserl.experiment.build import actor_shell
-from hilserl.experiment.hooks import Hooks
 from hilserl.learners.ibrl import ProposalPolicy
 from hilserl.learners.nets import Actor, EnsembleCritic
 from hilserl.learners.replay import Batch
 from hilserl.learners.td import td_target
+from tests.primed_arm import primed_hil_arm
 
 OBS, ACT = 6, 2
 
@@ -66,36 +64,19 @@ def test_the_td_target_bootstraps_the_proposal_where_it_is_valued_higher():
 
 
 def test_the_hil_arm_with_ibrl_keeps_the_prior_and_its_checkpoint_rebuilds(tmp_path):
-    cfg = RunConfig(
-        seed=0,
-        corr_episodes=2,
-        hil_steps=200,
-        eval_interval=100,
-        eval_episodes=2,
-        batch_size=32,
-        hidden=[32, 32],
-        ibrl=True,
-        quiet=True,
-        out=str(tmp_path),
-    )
-    spec = cfg.task()
-    cfg = cfg.resolved(spec)
-    dims = Dims.of(spec)
-    corr = collect_corrections(spec, seed_sets(cfg)["corrections"])
-    actor, critic = make_nets(cfg, dims, "t")
+    p = primed_hil_arm(tmp_path, ibrl=True)
+    cfg, dims, corr, actor, arm = p.cfg, p.dims, p.corr, p.prior, p.arm
     before = copy.deepcopy(actor.state_dict())
-    arm = make_arm("hil", cfg, spec, dims, (actor, critic, copy.deepcopy(critic)), corr,
-                   state_path=tmp_path / "s.pt")  # fmt: skip
     assert isinstance(arm.policy, ProposalPolicy) and arm.sac.proposal is arm.policy.proposal
     assert arm.policy.actor is arm.sac.actor and arm.policy.critic is arm.sac.critic
-    res = train_arm(arm, Evaluator(spec, seed_sets(cfg)["validation"]), Hooks(cfg, tmp_path))
+    res = train_arm(arm, p.evaluator, p.hooks)
     proposal = arm.sac.proposal.state_dict()
     assert all(torch.equal(proposal[k], v) for k, v in before.items())  # the prior, untouched
     obs = torch.as_tensor(corr["obs"][:256])
     assert (arm.sac.actor.deterministic(obs) - actor.deterministic(obs)).abs().max() > 1e-4
     path = tmp_path / "hil_final_actor.pt"
     torch.save(actor_checkpoint(arm.policy, cfg), path)
-    loaded = load_actor(path, expect_env_id=spec.env_id)
+    loaded = load_actor(path, expect_env_id=cfg.env_id)
     assert isinstance(loaded, ProposalPolicy)
     assert torch.equal(loaded.deterministic(obs), arm.policy.deterministic(obs))
     shell = actor_shell(cfg, dims, primed=True)

@@ -10,20 +10,11 @@ from pathlib import Path
 import pytest
 import torch
 
-from hilserl.config import RunConfig, seed_sets
-from hilserl.core.evaluate import Evaluator
 from hilserl.core.policies import actor_checkpoint, load_actor
-from hilserl.experiment import Dims, collect_corrections, make_arm, make_nets, train_arm
+from hilserl.experiment import train_arm
 from hilserl.experiment.build import actor_shell
-from hilserl.experiment.hooks import Hooks
 from hilserl.learners.nets import Actor, ResidualActor
-
-
-def _cfg(tmp_path, **kw) -> RunConfig:
-    cfg = RunConfig(seed=0, corr_episodes=2, hil_steps=200, eval_interval=100, eval_episodes=2,
-                    batch_size=32, hidden=[32, 32], residual=True, quiet=True, out=str(tmp_path),
-                    **kw)  # fmt: skip
-    return cfg.resolved(cfg.task())
+from tests.primed_arm import primed_hil_arm
 
 
 def test_a_residual_actor_starts_as_its_base_and_trains_only_the_residual():
@@ -50,26 +41,21 @@ def test_a_residual_actor_starts_as_its_base_and_trains_only_the_residual():
 
 
 def test_the_hil_arm_learns_a_residual_on_the_frozen_prior(tmp_path):
-    cfg = _cfg(tmp_path)
-    spec = cfg.task()
-    dims = Dims.of(spec)
-    corr = collect_corrections(spec, seed_sets(cfg)["corrections"])
-    actor, critic = make_nets(cfg, dims, "t")
-    prior = (actor, critic, copy.deepcopy(critic))
-    arm = make_arm("hil", cfg, spec, dims, prior, corr, state_path=tmp_path / "s.pt")
+    p = primed_hil_arm(tmp_path, residual=True)
+    cfg, dims, corr, actor, arm = p.cfg, p.dims, p.corr, p.prior, p.arm
     assert isinstance(arm.sac.actor, ResidualActor)
     # the learner's optimiser holds the residual's parameters only
     assert arm.sac.actor_opt.flat.numel() == sum(p.numel() for p in actor.parameters())
     obs = torch.as_tensor(corr["obs"][:256])
     assert torch.equal(arm.sac.actor.deterministic(obs), actor.deterministic(obs))
-    res = train_arm(arm, Evaluator(spec, seed_sets(cfg)["validation"]), Hooks(cfg, tmp_path))
+    res = train_arm(arm, p.evaluator, p.hooks)
     final = arm.sac.actor
     assert all(torch.equal(final.base.state_dict()[k], v) for k, v in actor.state_dict().items())
     assert (final.deterministic(obs) - actor.deterministic(obs)).abs().max() > 1e-4
     # the run's checkpoint and the test-time shell rebuild the whole policy
     path = tmp_path / "hil_final_actor.pt"
     torch.save(actor_checkpoint(final, cfg), path)
-    loaded = load_actor(path, expect_env_id=spec.env_id)
+    loaded = load_actor(path, expect_env_id=cfg.env_id)
     assert isinstance(loaded, ResidualActor)
     assert torch.equal(loaded.deterministic(obs), final.deterministic(obs))
     shell = actor_shell(cfg, dims, primed=True)
