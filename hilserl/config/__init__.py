@@ -48,7 +48,7 @@ GROUPS = {
 # online flags the scratch arm may set for itself (--scratch-set); the rest have no meaning for
 # an arm without corrections (symmetric, sac_bc's BC term, interventions) or are the run's
 SCRATCH_FIELDS = (
-    "log_std_init", "n_step", "batch_size", "lr", "gamma", "tau", "alpha", "auto_alpha",
+    "log_std_init", "n_step", "chunk", "batch_size", "lr", "gamma", "tau", "alpha", "auto_alpha",
     "target_entropy", "utd", "learning_starts", "layer_norm", "n_critics", "target_subset",
     "actor_q", "hidden", "activation",
 )  # fmt: skip

@@ -114,6 +114,11 @@ class OnlineGroup:
         1, "multi-step backups: each transition spans up to N env steps (N-step TD targets, "
         "for the prior's corrections and online alike)", domain=(1, 100),
     )  # fmt: skip
+    chunk: int | None = ref(
+        1, "Q-chunking: the actor emits N consecutive actions, run open-loop; the critics score "
+        "the chunk and back up N steps (the prior, both arms, and evaluation alike)",
+        domain=(1, 50),
+    )  # fmt: skip
     utd: int | None = ref(
         1, "critic gradient steps per env step (update-to-data ratio)", domain=(1, 64)
     )

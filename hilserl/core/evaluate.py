@@ -15,6 +15,13 @@ from hilserl.core.envguard import EnvError, check_final_metric
 from hilserl.tasks import TaskSpec, get
 
 
+def begin_episode(policy) -> None:
+    """Tell a policy with memory (a chunked ``TorchPolicy``) that a new episode starts."""
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset()
+
+
 class EpisodeError(Exception):
     """Raised by a batched policy wrapper for one row of the batch (``row``: its index)."""
 
@@ -71,6 +78,7 @@ class Evaluator:
 
     def __call__(self, policy, deterministic: bool = True, on_step=None) -> EvalResult:
         obs = np.stack([e.reset(seed=s)[0] for e, s in zip(self.envs, self.seeds, strict=True)])
+        begin_episode(policy)  # every episode starts at once: a chunked policy plans for all
         n = len(self.envs)
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)

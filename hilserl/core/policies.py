@@ -30,31 +30,65 @@ class RandomPolicy:
 
 
 class TorchPolicy:
-    """A trained actor as a numpy policy."""
+    """A trained actor as a numpy policy.
+
+    A Q-chunking actor (``actor.chunk`` H > 1) emits H actions at once, and they run open-loop:
+    one forward pass every H calls, every row of a batch in lockstep (as the evaluator steps its
+    episodes). ``reset()`` drops the chunk being run, so the next call plans afresh: at an
+    episode's start, and after the expert has driven."""
 
     def __init__(self, actor: Actor, gen: torch.Generator | None = None):
         self.actor, self.gen = actor, gen
         self.device = next(actor.parameters()).device
+        self.chunk = int(getattr(actor, "chunk", 1))
+        self._plan: np.ndarray | None = None  # (N, H, act_dim): the chunk being run
+        self._next = 0  # its next step
 
     @torch.inference_mode()
-    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+    def _forward(self, obs: np.ndarray, deterministic: bool) -> np.ndarray:
         x = torch.as_tensor(np.asarray(obs, dtype=np.float32), device=self.device)
         a = self.actor.deterministic(x) if deterministic else self.actor.sample(x, self.gen)
         return a.cpu().numpy()
+
+    def act(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        if self.chunk == 1:
+            return self._forward(obs, deterministic)
+        obs = np.asarray(obs, dtype=np.float32)
+        batch = obs if obs.ndim > 1 else obs[None]
+        plan = self._plan
+        if plan is None or self._next == self.chunk or plan.shape[0] != len(batch):
+            self._plan = self._forward(batch, deterministic).reshape(len(batch), self.chunk, -1)
+            self._next = 0
+        action = self._plan[:, self._next]
+        self._next += 1
+        return action if obs.ndim > 1 else action[0]
+
+    def reset(self) -> None:
+        self._plan, self._next = None, 0
+
+    def state(self) -> dict:
+        """The chunk being run (a snapshot's part, so a resumed run goes on mid-chunk)."""
+        plan = None if self._plan is None else torch.as_tensor(self._plan)
+        return {"plan": plan, "next": self._next}
+
+    def load(self, s: dict) -> None:
+        self._plan = None if s["plan"] is None else s["plan"].numpy()
+        self._next = int(s["next"])
 
 
 def actor_checkpoint(actor: Actor, cfg, extra: dict | None = None) -> dict:
     """Everything needed to rebuild the actor: tensors plus plain metadata (weights_only-safe).
     A residual actor's base, and IBRL's proposal, have the run's architecture too (each is the
     run's prior); IBRL's critics are the run's ensemble."""
-    ibrl = isinstance(actor, ProposalPolicy)
+    ibrl, chunk = isinstance(actor, ProposalPolicy), int(getattr(actor, "chunk", 1))
     critics = {"n_critics": cfg.n_critics, "layer_norm": bool(cfg.layer_norm),
                "actor_q": actor.actor_q} if ibrl else None  # fmt: skip
     return {
         "format": ACTOR_FORMAT,
         "env_id": cfg.env_id,
         "obs_dim": actor.obs_dim,
-        "act_dim": actor.act_dim,
+        "act_dim": actor.act_dim // chunk,  # the env's; the network emits chunk of them
+        "chunk": chunk,
         "hidden": [int(h) for h in cfg.hidden],
         "activation": cfg.activation,
         "residual": isinstance(actor, ResidualActor),
@@ -80,7 +114,9 @@ def load_actor(
 
     def build(ck: dict) -> Actor:
         dims = int(ck["obs_dim"]), int(ck["act_dim"])
-        hidden, act = tuple(ck["hidden"]), ck["activation"]
+        hidden, act, chunk = tuple(ck["hidden"]), ck["activation"], int(ck.get("chunk", 1))
+        if chunk > 1:  # Q-chunking's actor: no residual or IBRL form
+            return Actor(dims[0], dims[1] * chunk, hidden, act, chunk=chunk)
         actor = Actor(*dims, hidden, act)
         if ck.get("residual"):
             return ResidualActor(actor, hidden, act)

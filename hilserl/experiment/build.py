@@ -55,8 +55,8 @@ class Dims:
 def make_nets(cfg: RunConfig, dims: Dims, stream: str) -> tuple[Actor, EnsembleCritic]:
     gen = torch_gen(cfg.seed, stream, "cpu")  # built on the CPU, then moved to cfg.device
     hidden = tuple(cfg.hidden)
-    o, a, s = dims.obs_dim, dims.act_dim, dims.obs_scale
-    actor = Actor(o, a, hidden, cfg.activation, cfg.log_std_init, gen, s)
+    o, a, s = dims.obs_dim, dims.act_dim * cfg.chunk, dims.obs_scale  # --chunk: a whole chunk
+    actor = Actor(o, a, hidden, cfg.activation, cfg.log_std_init, gen, s, cfg.chunk)
     critic = EnsembleCritic(o, a, cfg.n_critics, hidden, cfg.activation, cfg.layer_norm, gen, s)
     return actor.to(cfg.device), critic.to(cfg.device)
 
@@ -130,16 +130,22 @@ def make_replay(
     n = corr["obs"].shape[0] if corr is not None else 0
     rp = Replay(
         dims.obs_dim,
-        dims.act_dim,
+        dims.act_dim * cfg.chunk,
         n + extra_corr,
         online_capacity,
         seed=stream_seed(cfg.seed, f"{arm}/replay"),
         device=cfg.device,
     )
     if corr is not None:
-        corr = episodes_to_windows(corr, cfg.n_step, cfg.gamma)  # n = 1: the rows as they are
+        # n = 1: the rows as they are; --chunk H: H-step windows with the H actions as one
+        corr = episodes_to_windows(corr, window_steps(cfg), cfg.gamma, cfg.chunk)
         rp.add_corrections(*(corr[k].to(cfg.device) for k in COLUMNS))
     return rp
+
+
+def window_steps(cfg: RunConfig) -> int:
+    """How many env steps one replay row spans: --n-step's N, or --chunk's H."""
+    return max(cfg.n_step, cfg.chunk)
 
 
 def check_finite(info: dict, phase: str, step: int) -> None:
@@ -176,7 +182,7 @@ def build_prior(cfg: RunConfig, dims: Dims, corr: dict, on_step=None):
 def memory_estimate(cfg: RunConfig, dims: Dims) -> dict[str, int]:
     """Bytes a run will hold at its peak, by part (float32 everywhere): the largest replay, the
     networks with their Adam moments and target copies, and one update's activations."""
-    o, a, e = dims.obs_dim, dims.act_dim, cfg.n_critics
+    o, a, e = dims.obs_dim, dims.act_dim * cfg.chunk, cfg.n_critics
     width = 2 * o + a + 3
     extra = cfg.hil_steps if cfg.interventions else 0
     rows = max(cfg.corr_episodes * 1_000 + cfg.hil_steps + extra, cfg.scratch_steps)

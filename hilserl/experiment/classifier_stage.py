@@ -125,6 +125,7 @@ class ClassifierStage:
             self.info |= self.saved_info
         else:
             act, radius = (lambda o: prior.act(o[None])[0]), self.cfg.success_radius
+            act.reset = prior.reset  # --chunk: each rollout starts a fresh chunk
             prior_data = rollouts(
                 self.train_spec, act, self.prior_seeds, radius, "prior", 2 * 10**6, self.stop
             )

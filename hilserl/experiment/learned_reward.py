@@ -28,6 +28,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from hilserl.core.evaluate import begin_episode
 from hilserl.core.io import RunFileError, safe_torch_load
 from hilserl.learners.classifier import SOURCES, Labelled, SuccessClassifier
 from hilserl.tasks import TaskSpec
@@ -54,6 +55,7 @@ def rollouts(spec: TaskSpec, act, seeds, radius: float, source: str, episode0: i
     obs_l, lab_l, ep_l = [], [], []
     for i, s in enumerate(seeds):
         obs, _ = env.reset(seed=int(s))
+        begin_episode(act)
         done = False
         while not done:
             obs, _, term, trunc, info = env.step(np.asarray(act(obs), dtype=np.float32))
@@ -239,6 +241,7 @@ def claims(spec: TaskSpec, policy, clf, tau: float, seeds, radius: float) -> dic
     claimed = true_claims = 0
     for s in seeds:
         obs, _ = env.reset(seed=int(s))
+        begin_episode(policy)
         done = False
         while not done:
             obs, r, term, trunc, _ = env.step(policy.act(obs[None], deterministic=True)[0])

@@ -22,7 +22,7 @@ from hilserl.core.io import atomic_torch_save, safe_torch_load
 from hilserl.core.policies import TorchPolicy, actor_checkpoint
 from hilserl.core.seeding import seed_sets, stream_seed
 from hilserl.experiment.arms import Arm
-from hilserl.experiment.build import check_finite
+from hilserl.experiment.build import check_finite, window_steps
 from hilserl.experiment.interventions import INTERVENTIONS_FILE, Mark
 from hilserl.experiment.snapshot import (
     BUDGET,
@@ -98,8 +98,8 @@ class ArmState:
         # per online step: did the operator drive, and with what action (gym-hil's is_intervention)
         self.iv_log: dict[str, list] = {"is_intervention": [], "action": []}
         self.ep_iv = False  # the expert drove in the current episode
-        n = arm.cfg.n_step
-        self.nstep = NStepStream(n, arm.cfg.gamma) if n > 1 else None  # steps awaiting windows
+        n, chunk = window_steps(arm.cfg), arm.cfg.chunk  # steps awaiting their windows:
+        self.nstep = NStepStream(n, arm.cfg.gamma, chunk) if n > 1 else None
         spec, reward = arm.spec, arm.cfg.reward
         self.sparse = (
             reward in ("classifier", "oracle") or spec.kwargs.get("reward_type") == "sparse"
@@ -111,6 +111,7 @@ class ArmState:
         if by_expert:
             self.res.interventions += 1
             self.ep_iv = True
+            self.policy.reset()  # --chunk: the policy plans afresh when it is handed back
             return np.asarray(self.arm.intervener.act(obs), dtype=np.float32)
         if step <= self.arm.learning_starts:
             return self.rng.uniform(-1.0, 1.0, self.act_dim).astype(np.float32)
@@ -150,6 +151,7 @@ class ArmState:
     def end_episode(self) -> np.ndarray:
         obs, _ = self.tape.reset()
         self.arm.intervener.reset()
+        self.policy.reset()
         self.res.episodes += 1
         self.res.iv_episodes += int(self.ep_iv)
         self.ep_iv = False
@@ -217,6 +219,7 @@ class ArmState:
             "iv_log": _log_tensors(self.iv_log, self.act_dim),
             "ep_iv": self.ep_iv,
             "nstep": self.nstep.state() if self.nstep else None,
+            "chunk": self.policy.state() if self.policy.chunk > 1 else None,
             "result": dataclasses.asdict(res) | {"wall": res.wall + time.perf_counter() - self.t0},
             "audit": self.audit.state() if self.audit is not None else None,
         }
@@ -239,6 +242,8 @@ class ArmState:
             self.ep_iv = bool(snap["ep_iv"])
             if self.nstep:
                 self.nstep.load(snap["nstep"])
+            if self.policy.chunk > 1:
+                self.policy.load(snap["chunk"])
             self.res = ArmResult.from_snapshot(snap["result"])
             self.tracker = CheckpointTracker(self.res, self.arm.cfg.select)
             self.step, self.done = int(snap["step"]), bool(snap["done"])

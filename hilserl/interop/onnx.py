@@ -43,6 +43,11 @@ def _require():
 
 
 def to_onnx_bytes(actor: Actor) -> bytes:
+    if getattr(actor, "chunk", 1) > 1:
+        raise ValueError(
+            f"this actor emits {actor.chunk}-step chunks (--chunk), run open-loop by "
+            "hilserl's TorchPolicy; ONNX export covers single-step actors"
+        )
     _require()
     module = DeterministicActor(actor.cpu().eval())
     buf = io.BytesIO()

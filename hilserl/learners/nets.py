@@ -67,6 +67,9 @@ class Actor(nn.Module):
 
     The log-std head starts at ``log_std_init`` with near-zero weights, so a freshly primed policy
     is near-deterministic and does not wander off its prior on the first online steps.
+
+    ``chunk`` > 1 (Q-chunking): the ``act_dim`` outputs are ``chunk`` consecutive env actions,
+    concatenated in time order; ``TorchPolicy`` runs them open-loop.
     """
 
     def __init__(
@@ -78,8 +81,11 @@ class Actor(nn.Module):
         log_std_init: float = -3.0,
         gen: torch.Generator | None = None,
         obs_scale=None,
+        chunk: int = 1,
     ):
         super().__init__()
+        if chunk < 1 or act_dim % chunk:
+            raise ValueError(f"act_dim {act_dim} is not a whole number of {chunk}-step chunks")
         gen = gen if gen is not None else torch.Generator().manual_seed(0)
         self.register_buffer("obs_scale", _scale(obs_scale, obs_dim))
         self.trunk, width = mlp_trunk(obs_dim, hidden, act, gen)
@@ -90,7 +96,7 @@ class Actor(nn.Module):
         init_linear_(self.log_std, gen, scale=1e-3)
         with torch.no_grad():
             self.log_std.bias.fill_(log_std_init)
-        self.obs_dim, self.act_dim = obs_dim, act_dim
+        self.obs_dim, self.act_dim, self.chunk = obs_dim, act_dim, int(chunk)
 
     def dist_params(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h = self.trunk(obs / self.obs_scale)

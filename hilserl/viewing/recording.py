@@ -30,6 +30,8 @@ import numpy as np
 import rerun as rr
 from rerun.chunk import RrdReader
 
+from hilserl.core.evaluate import begin_episode
+
 __all__ = ["APPLICATION_ID", "RerunRecorder", "arm_positions", "read_entity_paths"]
 
 APPLICATION_ID = "hilserl"
@@ -149,6 +151,7 @@ class RerunRecorder:
         """Run one deterministic episode of ``policy`` on ``env`` from ``reset(seed=seed)``, log
         every frame (the reset state is frame 0) and return the final distance."""
         obs, info = env.reset(seed=int(seed))
+        begin_episode(policy)
         frame, dist = 0, float(info.get("distance", np.nan))
         self.log_arm(arm, frame, arm_positions(env))
         done = False

@@ -37,6 +37,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from hilserl.core.envguard import offscreen_env
+from hilserl.core.evaluate import begin_episode
 from hilserl.core.io import atomic_path
 from hilserl.tasks import TaskSpec, get
 
@@ -178,6 +179,7 @@ class _Panel:
     def reset(self, seed: int) -> None:
         self.seed, self.t = seed, 0
         self.obs, info = self.env.reset(seed=seed)
+        begin_episode(self.policy)
         self.dist, self.success = self._read(info)
         self.done = False
 
