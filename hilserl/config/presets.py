@@ -122,6 +122,8 @@ def validate(c: RunConfig) -> None:
         sc = c.scratch_config()
         if sc.target_subset is not None and not 1 <= sc.target_subset <= sc.n_critics:
             raise ValueError("--scratch-set: target_subset must be between 1 and n_critics")
+        if sc.chunk > 1 and sc.n_step not in (1, sc.chunk):
+            raise ValueError("--scratch-set: chunk H backs up H steps: leave n_step at 1")
         check_domains(sc, prefix="--scratch-set ")
 
 
