@@ -167,6 +167,7 @@ print("exit", code, "loaded", ",".join(heavy) or "-")
     ["run", "--chunk", "3", "--n-step", "2"],
     ["run", "--chunk", "3", "--residual"],
     ["run", "--chunk", "0"],
+    ["run", "--residual", "--arms", "scratch"],
     ["sweep", "--seeds", "0", "--out", "{tmp}/sw", "--hil-steps", "-1"],
     ["suite", "--tasks", "nosuch", "--out", "{tmp}/su"],
     ["report", "{tmp}/missing"],

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from hilserl import cli
 from hilserl.config import RunConfig
-from hilserl.core.io import RunFileError, atomic_write_json
+from hilserl.core.io import RunFileError, atomic_child_path, atomic_write_json
 from hilserl.core.policies import load_actor, load_policy
 
 # a small real run: ~10 s, long enough to be killed half-way
@@ -217,6 +217,21 @@ def test_atomic_json_never_leaves_a_partial_file(tmp_path):
         atomic_write_json(path, {"bad": float("nan")})  # fails while serialising
     assert json.loads(path.read_text()) == {"a": 1}
     assert [p.name for p in tmp_path.iterdir()] == ["m.json"]
+
+
+def test_a_child_writer_that_starts_late_cannot_leave_a_temp_file(tmp_path):
+    """ffmpeg, spawned as the render is interrupted, may open its output after the parent gave
+    up: the temp file's folder is gone by then, so nothing is created beside the target."""
+    out = tmp_path / "v.mp4"
+    with pytest.raises(KeyboardInterrupt), atomic_child_path(out, suffix=".mp4") as tmp:
+        tmp.write_bytes(b"half a video")
+        raise KeyboardInterrupt
+    with pytest.raises(FileNotFoundError):
+        tmp.write_bytes(b"the late child")  # open(O_CREAT) in a folder that no longer exists
+    assert list(tmp_path.iterdir()) == []
+    with atomic_child_path(out, suffix=".mp4") as tmp:
+        tmp.write_bytes(b"a video")
+    assert out.read_bytes() == b"a video" and [p.name for p in tmp_path.iterdir()] == ["v.mp4"]
 
 
 def test_config_rejects_overlapping_eval_and_training_seeds():

@@ -130,6 +130,8 @@ class RunConfig(  # fields in --help order: dataclasses take the last base's fir
         arms = self.arm_list()
         if not arms or any(a not in ARMS for a in arms) or len(set(arms)) < len(arms):
             raise ValueError(f"--arms must name hil and/or scratch, got {self.arms!r}")
+        if "hil" not in arms and (self.residual or self.ibrl):
+            raise ValueError("--residual and --ibrl change HIL-SERL's arm: add hil to --arms")
         check_device(self.device)
         validate(self)
         check_seed_sets(self)

@@ -10,7 +10,9 @@ import contextlib
 import io
 import json
 import os
+import shutil
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -26,8 +28,8 @@ class RunFileError(ValueError):
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
-    """A hidden temp path beside ``path`` for a writer that wants a file name (ffmpeg,
-    ``savefig``); on success it is fsynced and renamed over ``path``, on any error removed."""
+    """A hidden temp path beside ``path`` for a writer that wants a file name (``savefig``); on
+    success it is fsynced and renamed over ``path``, on any error removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=suffix)
@@ -35,12 +37,37 @@ def atomic_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]
     tmp = Path(name)
     try:
         yield tmp
-        with open(tmp, "rb+") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, path)
+        _publish(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def atomic_child_path(path: str | os.PathLike, suffix: str = ".tmp") -> Iterator[Path]:
+    """``atomic_path`` for a writer in a child process (ffmpeg), which an interrupt can leave
+    running, or starting, after the parent has given up: the temp file lies in a hidden folder
+    of its own beside ``path``, and on any error the folder goes, so a child that opens its
+    output late finds no folder to create it in, and nothing is left behind."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    folder = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+    tmp = folder / f"{path.stem}{suffix}"
+    try:
+        yield tmp
+        _publish(tmp, path)
+    finally:
+        for _ in range(500):  # a file created while the folder is being removed: remove again
+            shutil.rmtree(folder, ignore_errors=True)
+            if not folder.exists():
+                break
+            time.sleep(0.01)
+
+
+def _publish(tmp: Path, path: Path) -> None:
+    with open(tmp, "rb+") as f:
+        os.fsync(f.fileno())
+    os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600; give the usual permissions
+    os.replace(tmp, path)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

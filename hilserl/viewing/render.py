@@ -38,7 +38,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from hilserl.core.envguard import offscreen_env
 from hilserl.core.evaluate import begin_episode
-from hilserl.core.io import atomic_path
+from hilserl.core.io import atomic_child_path
 from hilserl.tasks import TaskSpec, get
 
 __all__ = ["HOLD_S", "Policy", "render_rollouts"]
@@ -316,8 +316,9 @@ def render_rollouts(
         for name, policy in policies.items():
             env = offscreen_env(spec, kwargs)
             panels.append(_Panel(name, policy, spec, env, width, height, classifier))
-        # the project's atomic writer: a temp name beside ``out`` that replaces it when complete
-        with atomic_path(out, suffix=".tmp.mp4") as tmp, contextlib.ExitStack() as stop:
+        # the project's atomic writer for a child process's output (ffmpeg's): a temp file in a
+        # hidden folder beside ``out``; it replaces ``out`` when complete, or the folder goes
+        with atomic_child_path(out, suffix=".mp4") as tmp, contextlib.ExitStack() as stop:
             start = time.perf_counter()  # the clock covers rollouts, drawing and encoding
             writer = _h264_writer(tmp, fps, crf)
             # imageio's __exit__ skips close() on an exception and leaves ffmpeg running; close it
