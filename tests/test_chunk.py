@@ -140,3 +140,19 @@ def test_chunk_runs_end_to_end_from_the_cli(tmp_path):
     for name in ("prior", "hil", "scratch"):
         actor = load_actor(out / f"{name}_actor.pt")
         assert actor.chunk == 3 and actor.act_dim == 3 * 2, name
+
+
+@pytest.mark.parametrize("use", ["residual", "ibrl"])
+def test_the_prior_s_chunks_serve_residual_rl_and_ibrl(tmp_path, use):
+    p = primed_hil_arm(tmp_path, chunk=3, **{use: True})
+    policy = p.arm.policy
+    assert policy.chunk == 3 and policy.act_dim == 3 * p.dims.act_dim
+    train_arm(p.arm, p.evaluator, p.hooks)
+    path = tmp_path / "hil_final_actor.pt"
+    torch.save(actor_checkpoint(policy, p.cfg), path)
+    loaded = load_actor(path, expect_dims=(p.dims.obs_dim, p.dims.act_dim))
+    assert type(loaded) is type(policy) and loaded.chunk == 3
+    obs = torch.as_tensor(p.corr["obs"][:64])
+    assert torch.equal(loaded.deterministic(obs), policy.deterministic(obs))
+    run = TorchPolicy(loaded)
+    assert run.act(obs.numpy()).shape == (64, p.dims.act_dim)

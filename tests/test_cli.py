@@ -165,7 +165,7 @@ print("exit", code, "loaded", ",".join(heavy) or "-")
     ["run", "--ibrl", "--update", "compiled"],
     ["run", "--ibrl", "--residual"],
     ["run", "--chunk", "3", "--n-step", "2"],
-    ["run", "--chunk", "3", "--residual"],
+    ["run", "--chunk", "3", "--update", "compiled"],
     ["run", "--chunk", "0"],
     ["run", "--residual", "--arms", "scratch"],
     ["sweep", "--seeds", "0", "--out", "{tmp}/sw", "--hil-steps", "-1"],

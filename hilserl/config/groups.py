@@ -116,7 +116,8 @@ class OnlineGroup:
     )  # fmt: skip
     chunk: int | None = ref(
         1, "Q-chunking: the actor emits N consecutive actions, run open-loop; the critics score "
-        "the chunk and back up N steps (the prior, both arms, and evaluation alike)",
+        "the chunk and back up N steps (the prior, both arms, and evaluation alike; with "
+        "--residual or --ibrl, the prior's chunks)",
         domain=(1, 50),
     )  # fmt: skip
     utd: int | None = ref(

@@ -113,8 +113,8 @@ def validate(c: RunConfig) -> None:
         raise ValueError("--residual and --ibrl are two uses of the prior: pick one")
     if c.chunk > 1 and c.n_step not in (1, c.chunk):
         raise ValueError(f"--chunk {c.chunk} backs up {c.chunk} steps: leave --n-step at 1")
-    if c.chunk > 1 and (c.residual or c.ibrl or c.update == "compiled"):
-        raise ValueError("--chunk needs --update eager, without --residual or --ibrl")
+    if c.chunk > 1 and c.update == "compiled":
+        raise ValueError("--chunk needs --update eager (compiled is one-step SAC's)")
     if c.update == "compiled" and not fused:
         raise ValueError("--update compiled needs --actor-objective sac or sac_bc, --activation "
                          "relu and --precision fp32; use --update eager")  # fmt: skip

@@ -115,16 +115,18 @@ def load_actor(
     def build(ck: dict) -> Actor:
         dims = int(ck["obs_dim"]), int(ck["act_dim"])
         hidden, act, chunk = tuple(ck["hidden"]), ck["activation"], int(ck.get("chunk", 1))
-        if chunk > 1:  # Q-chunking's actor: no residual or IBRL form
-            return Actor(dims[0], dims[1] * chunk, hidden, act, chunk=chunk)
-        actor = Actor(*dims, hidden, act)
+        dims = dims[0], dims[1] * chunk  # the network's: --chunk's H env actions at once
+
+        def actor() -> Actor:
+            return Actor(*dims, hidden, act, chunk=chunk)
+
         if ck.get("residual"):
-            return ResidualActor(actor, hidden, act)
+            return ResidualActor(actor(), hidden, act)
         if ck.get("ibrl"):
             q = ck["ibrl"]
             critic = EnsembleCritic(*dims, int(q["n_critics"]), hidden, act, bool(q["layer_norm"]))
-            return ProposalPolicy(actor, Actor(*dims, hidden, act), critic, q["actor_q"])
-        return actor
+            return ProposalPolicy(actor(), actor(), critic, q["actor_q"])
+        return actor()
 
     return load_module(path, ACTOR_FORMAT, "actor checkpoint", build, check)[0]
 

@@ -38,7 +38,7 @@ class ProposalPolicy(nn.Module):
             raise ValueError("actor_q must be 'min' or 'mean'")
         self.actor, self.proposal, self.critic = actor, proposal, critic
         self.actor_q = actor_q
-        self.obs_dim, self.act_dim = actor.obs_dim, actor.act_dim
+        self.obs_dim, self.act_dim, self.chunk = actor.obs_dim, actor.act_dim, actor.chunk
 
     def choose(self, obs: torch.Tensor, a_rl: torch.Tensor) -> torch.Tensor:
         """Of the actor's ``a_rl`` and the proposal's action, the one the critics value higher

@@ -149,7 +149,9 @@ class ResidualActor(Actor):
         gen: torch.Generator | None = None,
         obs_scale=None,
     ):
-        super().__init__(base.obs_dim, base.act_dim, hidden, act, log_std_init, gen, obs_scale)
+        super().__init__(
+            base.obs_dim, base.act_dim, hidden, act, log_std_init, gen, obs_scale, base.chunk
+        )
         with torch.no_grad():
             self.mean.weight.zero_()
             self.mean.bias.zero_()
