@@ -139,6 +139,22 @@ def test_grade_an_sb3_model(tmp_path):
         load_graded_policy(str(tmp_path / "bad.zip"), REACH)
 
 
+def test_an_actor_is_matched_to_its_task_however_the_run_spelled_it(tmp_path):
+    """A run made with --env pusher_push records that name; export asks for the env id."""
+    from hilserl.core.policies import load_actor
+
+    cfg = RunConfig(env_id="pusher_push", hidden=[16]).resolved()
+    env = tasks.get("pusher_push").make_env()
+    dims = env.observation_space.shape[0], env.action_space.shape[0]
+    env.close()
+    path = tmp_path / "hil_actor.pt"
+    torch.save(actor_checkpoint(Actor(*dims, (16,)), cfg), path)
+    for ref in ("pusher_push", "hilserl/PusherPush-v0"):
+        assert load_actor(path, expect_env_id=ref).obs_dim == dims[0]
+    with pytest.raises(RunFileError, match="was trained on 'pusher_push'"):
+        load_actor(path, expect_env_id="hilserl/PusherReach-v0")
+
+
 def test_export_cli_refuses_overwrite_and_checks_the_run(tmp_path):
     pytest.importorskip("onnxruntime")
     p = cli("export", "--run", tmp_path / "none", "--out", tmp_path / "a.onnx")

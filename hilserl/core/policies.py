@@ -104,7 +104,7 @@ def load_actor(
     """Rebuild an actor from ``actor_checkpoint`` output, refusing foreign or mismatched files."""
 
     def check(ck: dict) -> None:
-        if expect_env_id is not None and ck.get("env_id") != expect_env_id:
+        if expect_env_id is not None and not _same_task(ck.get("env_id"), expect_env_id):
             raise RunFileError(f"{path} was trained on {ck.get('env_id')!r}, not {expect_env_id!r}")
         dims = ck.get("obs_dim"), ck.get("act_dim")
         if expect_dims is not None and dims != tuple(expect_dims):
@@ -129,6 +129,18 @@ def load_actor(
         return actor()
 
     return load_module(path, ACTOR_FORMAT, "actor checkpoint", build, check)[0]
+
+
+def _same_task(trained_on, env_id: str) -> bool:
+    from hilserl import tasks
+
+    if trained_on == env_id:
+        return True
+    try:
+        spec = tasks.get(env_id)
+    except (Exception, SystemExit):
+        return False
+    return tasks.same_task(trained_on, spec)
 
 
 def run_task(run_dir: str | Path):

@@ -59,11 +59,7 @@ def _other_run(d: Path, flag: str, spec) -> dict:
         raise RunFileError(f"{flag} {d}: not a run folder (no {CONFIG})")
     other = read_json(d / CONFIG)
     env_id = other.get("env_id")
-    try:
-        same = env_id in (spec.env_id, spec.name) or tasks.get(env_id).name == spec.name
-    except (Exception, SystemExit):  # a third-party spec that no longer imports
-        same = False
-    if not same:
+    if not tasks.same_task(env_id, spec):
         raise RunFileError(f"{flag} {d} is a run on {env_id!r}, not on {spec.name}")
     return other
 

@@ -163,11 +163,7 @@ def load_graded_policy(ref: str, spec):
         from hilserl.core.io import safe_torch_load
 
         trained_on = safe_torch_load(path).get("env_id")
-        try:
-            same = tasks.get(trained_on).name == spec.name
-        except (ValueError, ImportError, AttributeError):
-            same = False
-        if not same:
+        if not tasks.same_task(trained_on, spec):
             raise RunFileError(f"{path} was trained on {trained_on!r}, not {spec.env_id!r}")
         return TorchPolicy(actor)
     if path.suffix in (".onnx", ".zip"):

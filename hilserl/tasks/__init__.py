@@ -15,7 +15,7 @@ import pkgutil
 
 from hilserl.tasks.spec import Budgets, TaskSpec, resolve
 
-__all__ = ["SUITE", "Budgets", "TaskSpec", "get", "names"]
+__all__ = ["SUITE", "Budgets", "TaskSpec", "get", "names", "same_task"]
 
 
 def _collect() -> dict[str, TaskSpec]:
@@ -35,6 +35,17 @@ for _spec in SUITE.values():
 
 def names() -> list[str]:
     return list(SUITE)
+
+
+def same_task(ref, spec: TaskSpec) -> bool:
+    """Whether ``ref`` (a name, an env id or an import path, as a run recorded it) is ``spec``'s
+    task, however it was spelled; False when it does not resolve (a spec that no longer imports)."""
+    if ref in (spec.env_id, spec.name):
+        return True
+    try:
+        return get(ref).name == spec.name
+    except (Exception, SystemExit):  # a third-party spec's import may fail in any way
+        return False
 
 
 def get(ref: str | TaskSpec) -> TaskSpec:
