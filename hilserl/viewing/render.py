@@ -316,8 +316,7 @@ def render_rollouts(
         for name, policy in policies.items():
             env = offscreen_env(spec, kwargs)
             panels.append(_Panel(name, policy, spec, env, width, height, classifier))
-        # the project's atomic writer for a child process's output (ffmpeg's): a temp file in a
-        # hidden folder beside ``out``; it replaces ``out`` when complete, or the folder goes
+        # ffmpeg's temp file in a hidden folder beside ``out``: replaces it when complete
         with atomic_child_path(out, suffix=".mp4") as tmp, contextlib.ExitStack() as stop:
             start = time.perf_counter()  # the clock covers rollouts, drawing and encoding
             writer = _h264_writer(tmp, fps, crf)
