@@ -136,6 +136,17 @@ class Operator:
     def key(self, action: str, key: str) -> None:
         self.do(action, "--window", self.win, key)
 
+    def wait_for(self, driver: str, timeout: float = 120.0) -> None:
+        """Until the window's title says ``driver`` is driving."""
+        deadline = time.time() + timeout
+        while time.time() < deadline:
+            p = subprocess.run(["xdotool", "getwindowname", self.win], env=self.env,
+                               capture_output=True, text=True)  # fmt: skip
+            if p.stdout.strip().endswith(f": {driver} driving"):
+                return
+            time.sleep(0.05)
+        raise AssertionError(f"the title never said {driver!r} drives (last: {p.stdout!r})")
+
 
 def _session(env, out: Path, script, *extra):
     args = ["run", "--env", "pusher_push", "--smoke", "--arms", "hil", "--quiet",
@@ -148,18 +159,21 @@ def _session(env, out: Path, script, *extra):
 
 
 def _drive(op: Operator) -> None:
-    time.sleep(0.4)
+    """Each takeover and hand-back waits until the run shows it (the window's title names the
+    driver), so a slow step or an evaluation between two polls cannot merge or drop one."""
     op.key("keydown", "space")  # take over with the keyboard, steer right
     op.key("keydown", "Right")
-    time.sleep(0.4)
+    op.wait_for("YOU")
+    time.sleep(0.3)
     op.key("keyup", "Right")
     op.key("keyup", "space")  # hand back
-    time.sleep(1.2)  # several policy steps, even when the software-rendered window lags
+    op.wait_for("policy")
     op.do("mousemove", "--window", op.win, "200", "300")  # take over with the mouse
     op.do("mousedown", "--window", op.win, "1")
-    time.sleep(0.4)
-    op.do("mouseup", "--window", op.win, "1")
+    op.wait_for("YOU")
     time.sleep(0.3)
+    op.do("mouseup", "--window", op.win, "1")
+    op.wait_for("policy")
     op.key("key", "s")  # mark the episode a success
 
 
@@ -239,3 +253,28 @@ def test_closing_the_window_stops_safely_and_the_run_resumes(display, tmp_path):
     assert rc == 0, stderr
     rec = torch.load(out / "interventions.pt", weights_only=True)
     assert len(rec["is_intervention"]) == 200 and torch.equal(rec["is_intervention"][:kept], took)
+
+
+VIEWER_TAP = """
+import subprocess, sys, time
+from hilserl import tasks
+from hilserl.viewing.human import Viewer
+v = Viewer(tasks.get("pusher_push").make_env())
+v.poll()
+win = subprocess.run(["xdotool", "search", "--name", "human in the loop"], capture_output=True,
+                     text=True).stdout.split()[0]
+for args in (["key", "--window", win, "space"], ["click", "--window", win, "1"]):
+    subprocess.run(["xdotool", *args], check=True)  # pressed and released before the next poll
+    time.sleep(0.5)
+    took, clicked = v.poll(), v.clicked
+    print(took, clicked, v.poll(), flush=True)
+v.close()
+"""
+
+
+def test_a_takeover_pressed_and_released_between_two_steps_is_not_lost(display):
+    """A slow step (an evaluation, a screenshot) can hold the next poll back; a tap of space or a
+    click in between still takes one step, and only one."""
+    p = subprocess.run([sys.executable, "-c", VIEWER_TAP], env=display, capture_output=True,
+                       text=True, timeout=120)  # fmt: skip
+    assert p.stdout.splitlines() == ["True False False", "True True False"], p.stderr

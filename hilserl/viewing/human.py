@@ -26,18 +26,16 @@ everything else in a run is already deterministic under its seed.
 from __future__ import annotations
 
 import os
-import time
-import warnings
 
 import numpy as np
 import torch
 
+from hilserl.viewing.window import Viewer
 from scripted_expert.kinematics import KD, KP, ik, joint_angles, joint_pd
 
 MARKS = ("none", "success", "failure", "reset")
 ARROW_STEP = 0.01  # m the target moves per online step while an arrow key is held
 CARROT = 0.05  # the fingertip chases a point at most this far ahead (m)
-WINDOW = 560  # px
 HUD_LABELS = (
     "driving", "step", "episode", "intervention rate", "latest eval", "",
     "hold SPACE/mouse: take over", "S/F: success/failure  R: reset  Esc: stop",
@@ -135,118 +133,6 @@ class InputLog:
         self.mark = [int(m) for m in s["mark"].tolist()]
 
 
-class Viewer:
-    """A GLFW window on the task's scene (its fixed top camera): keys and mouse in, the scene
-    and a status overlay out, paced to ``speed`` x real time (0: as fast as it goes)."""
-
-    def __init__(self, env, speed: float = 1.0, title: str = "hilserl: human in the loop"):
-        import glfw
-        import mujoco
-
-        self.glfw, self.mj = glfw, mujoco
-        with warnings.catch_warnings(record=True) as seen:  # GLFW's reasons, for the one line
-            warnings.simplefilter("always", glfw.GLFWError)
-            ok = glfw.init()
-            self.win = glfw.create_window(WINDOW, WINDOW, title, None, None) if ok else None
-        why = "; ".join(str(w.message) for w in seen if issubclass(w.category, glfw.GLFWError))
-        where = f"DISPLAY={os.environ.get('DISPLAY', '')!r}"
-        if not ok:  # OSError: the CLI's one-line error, not a traceback
-            raise OSError(f"cannot open a window on {where}: GLFW failed to initialise ({why})")
-        if not self.win:
-            glfw.terminate()
-            raise OSError(f"cannot open a window on {where} (no OpenGL on this display?) ({why})")
-        glfw.make_context_current(self.win)
-        glfw.swap_interval(0)
-        u = env.unwrapped
-        self.model, self.data = u.model, u.data
-        self.ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
-        self.scene = mujoco.MjvScene(self.model, maxgeom=1000)
-        self.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        self.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
-        self.cam, self.opt = mujoco.MjvCamera(), mujoco.MjvOption()
-        cam_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, "top")
-        if cam_id < 0:
-            raise RuntimeError("the task's model has no 'top' camera to drive from")
-        self.cam.type, self.cam.fixedcamid, self.cam_id = (
-            mujoco.mjtCamera.mjCAMERA_FIXED,
-            cam_id,
-            cam_id,
-        )
-        self.dt = float(u.dt) / speed if speed > 0 else 0.0
-        self.keys: set[int] = set()  # held
-        self.mouse = False
-        self.marks: list[int] = []  # pressed since the last poll
-        self.stop = False
-        self.last = time.perf_counter()
-        glfw.set_key_callback(self.win, self._on_key)
-        glfw.set_mouse_button_callback(self.win, self._on_mouse)
-
-    def _on_key(self, win, key, scancode, action, mods) -> None:
-        g = self.glfw
-        if action == g.PRESS:
-            self.keys.add(key)
-            marks = {g.KEY_S: 1, g.KEY_F: 2, g.KEY_R: 3}
-            if key in marks:
-                self.marks.append(marks[key])
-            if key in (g.KEY_ESCAPE, g.KEY_Q):
-                self.stop = True
-        elif action == g.RELEASE:
-            self.keys.discard(key)
-
-    def _on_mouse(self, win, button, action, mods) -> None:
-        if button == self.glfw.MOUSE_BUTTON_LEFT:
-            self.mouse = action == self.glfw.PRESS
-
-    def poll(self) -> None:
-        self.glfw.poll_events()
-        self.stop = self.stop or bool(self.glfw.window_should_close(self.win))
-
-    def arrows(self) -> np.ndarray:
-        g = self.glfw
-        held = lambda k: float(k in self.keys)  # noqa: E731
-        return np.array([held(g.KEY_RIGHT) - held(g.KEY_LEFT), held(g.KEY_UP) - held(g.KEY_DOWN)])
-
-    def cursor_xy(self, z: float) -> np.ndarray:
-        """The point on the plane at height ``z`` under the mouse cursor (world xy)."""
-        g = self.glfw
-        x, y = g.get_cursor_pos(self.win)
-        w, h = g.get_window_size(self.win)
-        fovy = np.deg2rad(self.model.cam_fovy[self.cam_id])
-        half = np.tan(fovy / 2)
-        # the camera looks down its -z axis, x right, y up; pixels grow right and down
-        ray_cam = np.array([(2 * x / w - 1) * half * w / h, (1 - 2 * y / h) * half, -1.0])
-        rot = self.data.cam_xmat[self.cam_id].reshape(3, 3)
-        ray, origin = rot @ ray_cam, self.data.cam_xpos[self.cam_id]
-        s = (z - origin[2]) / ray[2] if abs(ray[2]) > 1e-9 else 0.0
-        return (origin + s * ray)[:2]
-
-    def draw(self, left: str, right: str) -> None:
-        mj, g = self.mj, self.glfw
-        w, h = g.get_framebuffer_size(self.win)
-        vp = mj.MjrRect(0, 0, w, h)
-        mj.mjv_updateScene(self.model, self.data, self.opt, None, self.cam,
-                           mj.mjtCatBit.mjCAT_ALL, self.scene)  # fmt: skip
-        mj.mjr_render(vp, self.scene, self.ctx)
-        mj.mjr_overlay(mj.mjtFont.mjFONT_NORMAL, mj.mjtGridPos.mjGRID_TOPLEFT, vp, left, right,
-                       self.ctx)  # fmt: skip
-        g.swap_buffers(self.win)
-        wait = self.dt - (time.perf_counter() - self.last)
-        if wait > 0:
-            time.sleep(wait)
-        self.last = time.perf_counter()
-
-    def screenshot(self) -> np.ndarray:
-        w, h = self.glfw.get_framebuffer_size(self.win)
-        rgb = np.zeros((h, w, 3), np.uint8)
-        self.mj.mjr_readPixels(rgb, None, self.mj.MjrRect(0, 0, w, h), self.ctx)
-        return rgb[::-1]
-
-    def close(self) -> None:
-        self.ctx.free()
-        self.glfw.destroy_window(self.win)
-        self.glfw.terminate()
-
-
 class HumanIntervener:
     """The person (live, through a ``Viewer``) or their recorded inputs (``recorded``: an
     ``InputLog`` state) behind the intervener interface."""
@@ -282,14 +168,13 @@ class HumanIntervener:
 
     def _live(self):
         v = self.viewer
-        v.poll()
+        take = v.poll()
         if v.stop:
             self.closed = True
             return False, (0.0, 0.0), 0
-        take = v.mouse or v.glfw.KEY_SPACE in v.keys
         u = self.env.unwrapped
         tip = u.fingertip()
-        if take and v.mouse:
+        if take and v.clicked:  # the mouse held, or clicked since the last step
             target = v.cursor_xy(u.fingertip_height())
         elif take:
             start = self.target if self.driving else tip
@@ -318,6 +203,7 @@ class HumanIntervener:
         who = "YOU" if self.driving else "policy"
         rate = iv_steps / max(step, 1)
         left = "\n".join(HUD_LABELS)
+        self.viewer.show_driver(who)
         right = f"{who}\n{step:,} / {budget:,}\n{episode}\n{rate:.2f}\n{last_eval}\n\n\n"
         self.viewer.draw(left, right)
         if self.driving and self.screenshot_path is not None:
