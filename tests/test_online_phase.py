@@ -246,7 +246,8 @@ def test_save_at_keeps_what_a_run_of_that_budget_ends_with(tmp_path):
     from hilserl.api import run
 
     kw = dict(corr_episodes=4, prior_steps=200, eval_interval=100, eval_episodes=5,
-              learning_starts=50, batch_size=64, quiet=True, parallel_arms=False)  # fmt: skip
+              learning_starts=50, batch_size=64, quiet=True, parallel_arms=False,
+              test_episodes=5)  # fmt: skip
     run("pusher_push", tmp_path / "long", hil_steps=400, scratch_steps=400, save_at=[200], **kw)
     run("pusher_push", tmp_path / "short", hil_steps=200, scratch_steps=200, **kw)
     for arm in ("hil", "scratch"):

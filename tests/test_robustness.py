@@ -24,7 +24,8 @@ from hilserl.core.policies import load_actor, load_policy
 # a small real run: ~10 s, long enough to be killed half-way
 SMALL = ["--corr-episodes", "4", "--prior-steps", "200", "--hil-steps", "600",
          "--scratch-steps", "600", "--eval-interval", "100", "--eval-episodes", "5",
-         "--learning-starts", "50", "--batch-size", "64", "--quiet"]  # fmt: skip
+         "--test-episodes", "5", "--learning-starts", "50", "--batch-size", "64",
+         "--quiet"]  # fmt: skip
 
 
 # ---- the env under arbitrary actions ---------------------------------------------------------
