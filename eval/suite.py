@@ -128,7 +128,8 @@ def build_suite(runs: list[dict], reps: int = REPS, seed: int = BOOT_SEED) -> di
     for arm in ARMS:
         scores = {r["task"]: r["arms"][arm]["per_seed_score"] for r in rows if r["arms"][arm]}
         if scores:
-            agg[arm] = {**aggregate(scores, reps=reps, seed=seed), "tasks": len(scores)}
+            agg[arm] = {**aggregate(scores, reps=reps, seed=seed), "tasks": len(scores),
+                        "single_seed_tasks": sum(len(v) == 1 for v in scores.values())}  # fmt: skip
     return {"tasks": rows, "aggregate": agg, "bootstrap": {"reps": reps, "seed": seed},
             "runs": len(runs)}  # fmt: skip
 
@@ -168,12 +169,23 @@ def _interval(s: dict) -> str:
     return f"{s['value']:.2f} [{s['ci'][0]:.2f}, {s['ci'][1]:.2f}]"
 
 
+def _single_seed_note(a: dict) -> str:
+    """A task with one seed has nothing to resample within it, so it adds no spread."""
+    one = a.get("single_seed_tasks", 0)
+    if not one:
+        return ""
+    if one == a["tasks"]:
+        return " -- one seed per task: nothing to resample, the interval is a point"
+    return f" -- {one} task(s) with one seed add no spread to the interval"
+
+
 def aggregate_lines(suite: dict) -> list[str]:
     """One line per arm: IQM, mean and optimality gap of the normalised scores, with intervals."""
     lines = []
     for arm, a in suite["aggregate"].items():
         figs = "  ".join(f"{label} {_interval(a[k])}" for k, label in STATS)
         lines.append(f"{SHORT[arm]:<8}  {figs}  ({a['tasks']} tasks, {a['runs']} runs)")
+        lines[-1] += _single_seed_note(a)
     return lines
 
 
@@ -222,6 +234,8 @@ def to_markdown(suite: dict) -> str:
     for arm, a in suite["aggregate"].items():
         figs = " | ".join(_interval(a[k]) for k, _ in STATS)
         lines.append(f"| {SHORT[arm]} | {figs} | {a['tasks']} | {a['runs']} |")
+    notes = {_single_seed_note(a).removeprefix(" -- ") for a in suite["aggregate"].values()}
+    lines += [f"\n{n[0].upper()}{n[1:]}." for n in sorted(notes - {""})]
     return "\n".join([*lines, "", *_foot(suite), *_unfinished(suite)]) + "\n"
 
 

@@ -146,7 +146,9 @@ def test_the_aggregate_of_made_up_runs(monkeypatch):
     one = aggregate({"a": [0.2], "b": [0.6]})
     assert one["mean"] == {"value": pytest.approx(0.4), "ci": [pytest.approx(0.4)] * 2}
     text = suite_table.to_text(got)
-    assert any("IQM 0.55 [" in line for line in text.splitlines())
+    assert any("IQM 0.55 [" in line for line in text.splitlines()) and "one seed" not in text
+    got["aggregate"]["hil"]["single_seed_tasks"] = 2  # as if each task had one seed
+    assert "one seed per task: nothing to resample" in suite_table.to_text(got)
 
 
 # ---- hilserl suite, end to end ------------------------------------------------------------------
