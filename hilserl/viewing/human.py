@@ -10,7 +10,7 @@ Controls (the window must have focus):
 - **hold SPACE, or the left mouse button**: take over. With the mouse held, the fingertip follows
   the cursor; with SPACE, the arrow keys move its target (1 cm a step). Release: the policy
   drives again. The fingertip is driven through the task's IK and joint PD law, as the scripted
-  expert drives it.
+  expert drives it. A tap or click that ends between two steps still takes one step.
 - **S** / **F**: mark the episode a success / a failure; it ends there (terminated), as gym-hil's
   wrappers do. On a sparse-reward task a success mark also gives reward 1.
 - **R**: reset the episode (truncated: no terminal flag).
