@@ -155,7 +155,8 @@ def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dic
     the pooled counts' difference (Newcombe; every test episode one draw, so it ignores how much
     seeds differ) and the mean of the per-seed differences over the seeds both ran, with a
     percentile bootstrap over those seeds (seed-to-seed spread included, few seeds). A variant
-    ``beats`` the baseline (or ``loses``) only when both intervals exclude zero on the same side.
+    ``beats`` the baseline (or ``loses``) only when both intervals exclude zero on the same side;
+    on fewer than two common seeds there is no per-seed interval, and the variant is not ranked.
     Also each variant's IQM of per-seed final success with its bootstrap interval."""
     base = rows[0]
     out = []
@@ -163,8 +164,12 @@ def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dic
         common = sorted(set(r["seed_final"]) & set(base["seed_final"]))
         d = np.array([r["seed_final"][s] - base["seed_final"][s] for s in common])
         pooled = newcombe_diff_interval(*r["final_counts"], *base["final_counts"])
-        paired = stratified_bootstrap({"seeds": d}, np.mean, reps, seed=seed) if common else None
-        verdict = "-"
+        # one seed has no seed-to-seed spread to resample: no per-seed interval, and no verdict
+        paired = None
+        if len(d) > 1:
+            paired = stratified_bootstrap({"seeds": d}, np.mean, reps, seed=seed)
+        few = "one seed" if len(d) == 1 else "no common seed"
+        verdict = "-" if r is base else f"not ranked ({few})"
         if r is not base and paired is not None:
             lo = min(pooled[0], paired[1])
             hi = max(pooled[1], paired[2])
@@ -204,7 +209,7 @@ def comparison_text(rows: list[dict], markdown: bool = False) -> str:
     legend = (
         "beats / loses: both intervals exclude zero on the same side; otherwise no difference"
         " (the pooled interval treats every test episode as a draw, the per-seed one resamples"
-        " the seeds both variants ran)"
+        " the seeds both variants ran; on one seed there is nothing to resample: not ranked)"
     )
     return title + "\n" + _table(head, body, markdown) + "\n" + legend + "\n"
 

@@ -39,3 +39,12 @@ def test_only_common_seeds_are_paired_and_the_table_names_the_baseline():
     assert c["seeds"] == [0, 1]
     text = comparison_text([BASE, partial])
     assert "against the first (base)" in text and "partial" in text
+
+
+def test_one_seed_each_is_not_ranked_however_large_the_gap():
+    """A per-seed interval over one seed is a point: the pooled interval alone would call a
+    one-seed screen a win, though another seed may differ by as much."""
+    c = against_first([_row("base", {0: 52}), _row("screen", {0: 67})])[1]
+    assert c["pooled_diff"][0] > 0 and c["paired_diff"] is None
+    assert c["verdict"] == "not ranked (one seed)"
+    assert "not ranked" in comparison_text([_row("base", {0: 52}), _row("screen", {0: 67})])
