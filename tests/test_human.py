@@ -235,9 +235,8 @@ def test_closing_the_window_stops_safely_and_the_run_resumes(display, tmp_path):
     out = tmp_path / "closed"
 
     def close_early(op: Operator) -> None:
-        time.sleep(0.6)
         op.key("keydown", "space")
-        time.sleep(0.3)
+        op.wait_for("YOU")  # the takeover has taken a step (an evaluation may hold the first)
         op.key("keyup", "space")
         op.key("key", "Escape")
 
