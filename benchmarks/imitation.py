@@ -37,7 +37,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from eval.stats import newcombe_diff_interval, stratified_bootstrap, wilson_interval
+from eval.ablation import comparison_text
+from eval.stats import wilson_interval
 from hilserl import tasks
 from hilserl.core.evaluate import Evaluator
 from hilserl.core.io import atomic_write_json, read_json, safe_torch_load
@@ -111,19 +112,12 @@ def grade(spec, policies: dict, labels: dict, seed: int, a, rows: dict) -> None:
 
 
 def versus_first(rows: dict[str, list]) -> None:
-    """Each row against the first: pooled Newcombe and the mean per-seed difference."""
-    (base_name, base), *others = rows.items()
-    for name, rs in others:
-        k, n = sum(r[1] for r in rs), sum(r[2] for r in rs)
-        bk, bn = sum(r[1] for r in base), sum(r[2] for r in base)
-        lo, hi = newcombe_diff_interval(k, n, bk, bn)
-        d = np.array([r[1] / r[2] - b[1] / b[2] for r, b in zip(rs, base, strict=True)])
-        _, plo, phi = stratified_bootstrap({"seeds": d}, np.mean, 2000, seed=0)
-        verdict = "beats" if min(lo, plo) > 0 else "loses" if max(hi, phi) < 0 else "no difference"
-        print(
-            f"  {name} - {base_name}: pooled {k / n - bk / bn:+.2f} [{lo:+.2f}, {hi:+.2f}], "
-            f"per seed {d.mean():+.2f} [{plo:+.2f}, {phi:+.2f}]: {verdict}"
-        )
+    """Each row against the first, by the ablation report's rule (``eval.ablation``): pooled
+    Newcombe and the bootstrap of the mean per-seed difference, "beats" only when both agree."""
+    table = [{"variant": name, "seed_final": {r[0]: r[1] / r[2] for r in rs},
+              "final_counts": (sum(r[1] for r in rs), sum(r[2] for r in rs))}
+             for name, rs in rows.items()]  # fmt: skip
+    print("\n" + comparison_text(table), end="")
 
 
 def interventions(run: Path, dims: Dims, n_demo: int, budget: int):

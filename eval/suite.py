@@ -175,8 +175,8 @@ def _single_seed_note(a: dict) -> str:
     if not one:
         return ""
     if one == a["tasks"]:
-        return " -- one seed per task: nothing to resample, the interval is a point"
-    return f" -- {one} task(s) with one seed add no spread to the interval"
+        return "one seed per task: nothing to resample, the interval is a point"
+    return f"{one} task(s) with one seed add no spread to the interval"
 
 
 def aggregate_lines(suite: dict) -> list[str]:
@@ -185,7 +185,8 @@ def aggregate_lines(suite: dict) -> list[str]:
     for arm, a in suite["aggregate"].items():
         figs = "  ".join(f"{label} {_interval(a[k])}" for k, label in STATS)
         lines.append(f"{SHORT[arm]:<8}  {figs}  ({a['tasks']} tasks, {a['runs']} runs)")
-        lines[-1] += _single_seed_note(a)
+        if note := _single_seed_note(a):
+            lines[-1] += f" -- {note}"
     return lines
 
 
@@ -234,8 +235,8 @@ def to_markdown(suite: dict) -> str:
     for arm, a in suite["aggregate"].items():
         figs = " | ".join(_interval(a[k]) for k, _ in STATS)
         lines.append(f"| {SHORT[arm]} | {figs} | {a['tasks']} | {a['runs']} |")
-    notes = {_single_seed_note(a).removeprefix(" -- ") for a in suite["aggregate"].values()}
-    lines += [f"\n{n[0].upper()}{n[1:]}." for n in sorted(notes - {""})]
+    notes = {_single_seed_note(a) for a in suite["aggregate"].values()} - {""}
+    lines += [f"\n{n[0].upper()}{n[1:]}." for n in sorted(notes)]
     return "\n".join([*lines, "", *_foot(suite), *_unfinished(suite)]) + "\n"
 
 

@@ -50,7 +50,8 @@ def test_demos_only_run_prints_both_rows_and_the_comparison(bench, capsys):
     out = capsys.readouterr().out
     assert rc == 0
     assert "BC (demonstrations)" in out and "BC, chunks of 2 (demonstrations)" in out
-    assert "pooled" in out and ("no difference" in out or "beats" in out or "loses" in out)
+    # one seed: the comparison table is printed, and it ranks nothing
+    assert "against the first (BC (demonstrations))" in out and "not ranked (one seed)" in out
 
 
 @pytest.mark.parametrize("argv", [[], ["runs/x", "--env", "pusher_push"],
