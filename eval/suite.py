@@ -165,8 +165,13 @@ def _columns():
     return [*cols, ("random / expert", lambda r: _ref(r["reference"]))]
 
 
+def _num(x: float) -> str:
+    """Two decimals, with no "-0.00" for a value that rounds to zero from below."""
+    return f"{round(x, 2) + 0.0:.2f}"
+
+
 def _interval(s: dict) -> str:
-    return f"{s['value']:.2f} [{s['ci'][0]:.2f}, {s['ci'][1]:.2f}]"
+    return f"{_num(s['value'])} [{_num(s['ci'][0])}, {_num(s['ci'][1])}]"
 
 
 def _single_seed_note(a: dict) -> str:

@@ -151,6 +151,13 @@ def test_the_aggregate_of_made_up_runs(monkeypatch):
     assert "one seed per task: nothing to resample" in suite_table.to_text(got)
 
 
+def test_a_score_just_below_zero_prints_as_zero_not_minus_zero():
+    # scratch's aggregate on the contact tasks is a hair below 0 (random is the zero)
+    s = {"value": -0.0004, "ci": [-0.003, -0.0001]}
+    assert suite_table._interval(s) == "0.00 [0.00, 0.00]"
+    assert suite_table._interval({"value": -0.25, "ci": [-0.5, 0.1]}) == "-0.25 [-0.50, 0.10]"
+
+
 # ---- hilserl suite, end to end ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def smoke_suite(tmp_path_factory):
