@@ -82,7 +82,7 @@ def test_run_smoke_artefacts(smoke_run):
 
 def test_same_seed_identical_metrics(smoke_run, tmp_path, hilserl_cmd):
     """Bit-reproducible, and the scratch arm gives the same numbers whether it runs in its own
-    process beside the prior and HIL-SERL (the default) or after them."""
+    process beside the prior and HIL-SERL or after them (a smoke run's default)."""
     out, _ = smoke_run
     cli(
         hilserl_cmd,
@@ -93,7 +93,7 @@ def test_same_seed_identical_metrics(smoke_run, tmp_path, hilserl_cmd):
         "--out",
         tmp_path / "again",
         "--quiet",
-        "--no-parallel-arms",
+        "--parallel-arms",
     )
     a = json.loads((out / "metrics.json").read_text())
     b = json.loads((tmp_path / "again" / "metrics.json").read_text())

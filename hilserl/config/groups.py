@@ -279,8 +279,11 @@ class SystemGroup:
     torch_threads: int = opt(
         1, "torch intra-op threads (1 per worker; results depend on it)", domain=(1, 256)
     )
-    parallel_arms: bool = opt(
-        True, "run the scratch arm in a second process beside prior and HIL-SERL"
+    parallel_arms: bool | None = opt(
+        None,
+        "run the scratch arm in a second process beside prior and HIL-SERL (default: on; "
+        "off under --smoke, whose few seconds of training cost less than a second process's "
+        "start; the same numbers either way)",
     )
     smoke: bool = opt(False, "tiny budgets for a seconds-long end-to-end check")
     force: bool = opt(False, "overwrite a finished run in --out")

@@ -82,6 +82,8 @@ def apply_preset(c: RunConfig, spec) -> RunConfig:
     if c.smoke:
         for name, cap in SMOKE.items():
             setattr(c, name, min(getattr(c, name), cap))
+    if c.parallel_arms is None:
+        c.parallel_arms = not c.smoke
     if not c.out:
         c.out = f"runs/seed{c.seed}" + ("-smoke" if c.smoke else "")
     return c
