@@ -57,6 +57,22 @@ def _iv_rates(run: dict) -> tuple[float, float] | None:
     return first, last
 
 
+def _episode_success(runs: list[dict]) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """HIL-SERL's online episodes that ended at the goal, whoever drove, in the first and the
+    last eval interval, pooled over seeds as (successes, episodes); None for runs that predate
+    the count."""
+    out = [[0, 0], [0, 0]]
+    for r in runs:
+        c = r["curves"].get("hil") or {}
+        k, n = c.get("ep_successes") or [], c.get("episodes") or []
+        if len(k) < 2 or len(k) != len(n):
+            return None
+        for i, (a, b) in enumerate(((0, 1), (-2, -1))):
+            out[i][0] += k[b] - k[a]
+            out[i][1] += n[b] - n[a]
+    return (tuple(out[0]), tuple(out[1])) if out[0][1] and out[1][1] else None
+
+
 def variant_row(name: str, runs: list[dict]) -> dict:
     thr = runs[0]["threshold"]
     kp, n = _pooled(runs, "prior_successes")
@@ -78,6 +94,7 @@ def variant_row(name: str, runs: list[dict]) -> dict:
         "collapsed_seeds": sum(r["hil_online_max_metric"] >= thr for r in runs),
         "interventions": sum(r.get("interventions", 0) for r in runs),
         "iv_rates": [x for x in map(_iv_rates, runs) if x is not None],
+        "episode_success": _episode_success(runs),
         "hil_wall_s": statistics.fmean(r["wall_clock"]["hil"] for r in runs),
         "per_seed_final": [f"{r['hil_final_successes']}/{r['n_pooled']}" for r in runs],
         "seed_final": {r["seed"]: r["hil_final_successes"] / r["n_pooled"] for r in runs},
@@ -111,6 +128,13 @@ def _rates(rates) -> str:
     return f"{first:.2f}->{last:.2f}"
 
 
+def _episodes(v) -> str:
+    if not v:
+        return "-"
+    (k0, n0), (k1, n1) = v
+    return f"{k0}/{n0}->{k1}/{n1}"
+
+
 COLUMNS = [
     ("variant", lambda r: r["variant"]),
     ("N", lambda r: str(r["n"])),
@@ -126,6 +150,7 @@ COLUMNS = [
     ("steps-to-thr", lambda r: _steps(r["steps_to_threshold"])),
     ("interv.", lambda r: str(r["interventions"])),
     ("iv rate first->last", lambda r: _rates(r["iv_rates"])),
+    ("ep. success first->last", lambda r: _episodes(r.get("episode_success"))),
     ("HIL s", lambda r: f"{r['hil_wall_s']:.0f}"),
     ("scratch", lambda r: _succ(r["scratch"]) if "scratch" in r else "-"),
 ]  # fmt: skip
@@ -136,7 +161,9 @@ LEGEND = (
     " Newcombe 95% CI (* excludes zero); d = mean final distance (m); worst d = highest online"
     " eval distance on any seed (>= threshold is a collapse); steps-to-thr per seed; interv. ="
     " expert steps taken online, all seeds (each one an online sample); iv rate = expert steps per"
-    " online step in the first and last eval interval, mean over seeds; HIL s ="
+    " online step in the first and last eval interval, mean over seeds; ep. success = online"
+    " episodes that ended at the goal, whoever drove, in the first and last eval interval, all"
+    " seeds; HIL s ="
     " mean wall-clock of the online phase"
 )
 

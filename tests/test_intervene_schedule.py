@@ -86,3 +86,41 @@ def test_the_stall_rule_is_still_the_default():
     cfg = RunConfig(env_id="pusher_push", intervene_mode="episode").resolved()
     iv = make_intervener(cfg.iv, tasks.get("pusher_push"), None, "", seed=3)
     assert isinstance(iv, EpisodeIntervener) and (iv.after, iv.seed) == (25, 3)
+
+
+def test_a_run_counts_the_online_episodes_that_reach_the_goal(tmp_path):
+    """Real push runs: with the expert driving every step of every episode, HIL-SERL's online
+    episodes end at the goal (the expert's 0.98+), while scratch's random warm-up never does;
+    the count is the true success, cumulative at each evaluation."""
+    from eval.ablation import _episode_success
+    from hilserl.api import run
+
+    m = run("pusher_push", tmp_path / "r", corr_episodes=4, prior_steps=100, hil_steps=600,
+            scratch_steps=600, learning_starts=599, eval_interval=300, eval_episodes=2,
+            test_episodes=2, interventions=True, intervene_mode="episode", intervene_after=0,
+            intervene_steps=100, intervene_taper=10**6, quiet=True)  # fmt: skip
+    hil, scratch = m["curves"]["hil"], m["curves"]["scratch"]
+    assert hil["episodes"] == scratch["episodes"] == [0, 3, 6]
+    assert hil["ep_successes"][0] == 0 and hil["ep_successes"][-1] >= 5
+    assert scratch["ep_successes"] == [0, 0, 0]
+    assert _episode_success([m]) == (
+        (hil["ep_successes"][1], 3),
+        (hil["ep_successes"][2] - hil["ep_successes"][1], 3),
+    )
+
+
+def test_episode_success_pools_the_first_and_last_intervals_over_seeds():
+    from eval.ablation import _episode_success
+
+    def run(k, n):
+        return {"curves": {"hil": {"ep_successes": k, "episodes": n}}}
+
+    runs = [run([0, 2, 5, 9], [0, 4, 8, 12]), run([0, 1, 1, 4], [0, 5, 10, 14])]
+    assert _episode_success(runs) == ((3, 9), (7, 8))
+    assert _episode_success([*runs, {"curves": {"hil": {"episodes": [0, 3]}}}]) is None
+
+
+def test_after_zero_hands_the_expert_the_first_step():
+    drove = _episode(_iv(after=0, steps=10), length=30)
+    assert drove == [True] * 10 + [False] * 20
+    assert not any(_episode(_iv(after=0, prob=0.0), length=30))

@@ -180,7 +180,9 @@ class InterventionGroup:
         "--intervene-steps steps, once per episode)",
     )
     intervene_after: int | None = ref(
-        25, "episode mode: policy steps before the takeover", domain=(0, 10_000)
+        25,
+        "episode mode: policy steps before the takeover (0: from the first step)",
+        domain=(0, 10_000),
     )
     intervene_prob: float | None = ref(
         1.0, "episode mode: share of episodes with a takeover at the start", domain=(0, 1)

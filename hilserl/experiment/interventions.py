@@ -96,9 +96,9 @@ class EpisodeIntervener(Intervener):
     """HIL-SERL's operators' habit (``--intervene-mode episode``): the policy acts for the first
     ``after`` steps of an episode; then, in an episode drawn with probability ``prob`` tapering
     linearly to 0 over the first ``taper`` online steps, the expert drives for ``steps`` steps
-    (through the hard part) and hands back, once per episode. Never while the task's metric is
-    already below ``min_metric``. Each episode's draw is a function of (seed, episode index), so
-    a resumed run draws what an uninterrupted one does."""
+    (through the hard part) and hands back, once per episode (``after`` 0: from the first step).
+    Never while the task's metric is already below ``min_metric``. Each episode's draw is a
+    function of (seed, episode index), so a resumed run draws what an uninterrupted one does."""
 
     after: int = 25
     prob: float = 1.0
@@ -116,10 +116,15 @@ class EpisodeIntervener(Intervener):
         """The probability that the episode starting now gets a takeover."""
         return self.prob * max(0.0, 1.0 - self.online / max(self.taper, 1))
 
-    def observe(self, progress: float, metric: float, was_expert: bool) -> None:
-        if self.chosen is None:
+    def should_intervene(self) -> bool:
+        if self.chosen is None:  # the episode's first step: its draw
             u = stream_seed(self.seed, f"intervene/episode{self.episode}") / 2.0**63
             self.chosen = u < self.chance()
+            if self.chosen and self.after == 0:  # from the first step (no metric seen yet)
+                self.left, self.chosen = self.steps, False
+        return super().should_intervene()
+
+    def observe(self, progress: float, metric: float, was_expert: bool) -> None:
         self.online += 1
         self.ep_step += 1
         if self.chosen and self.ep_step == self.after and metric > self.min_metric:

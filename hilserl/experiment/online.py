@@ -55,7 +55,7 @@ def train_arm(arm: Arm, evaluator: Evaluator, hooks) -> ArmResult:
         nxt, reward, term, trunc, info = st.tape.step(action)
         reward, term, trunc = st.operator(by_expert, action, reward, term, trunc, info)
         st.store((obs, action, reward, nxt, term, trunc), by_expert)
-        obs = st.end_episode() if term or trunc else nxt
+        obs = st.end_episode(info) if term or trunc else nxt
         st.hud(step)
 
         if step > arm.learning_starts:
@@ -135,10 +135,13 @@ class ArmState:
         elif mark == Mark.RESET:
             trunc = True
         # the stand-in human watches the scene (classifier mode: not the learner's info)
-        seen = self.arm.env.operator_info if self.audit is not None else info
-        spec = self.arm.spec
+        seen, spec = self.true_info(info), self.arm.spec
         self.arm.intervener.observe(spec.read_progress(seen), spec.read_metric(seen), by_expert)
         return reward, term, trunc
+
+    def true_info(self, info: dict) -> dict:
+        """The env's own info (--reward classifier: the learner's info carries its claims)."""
+        return self.arm.env.operator_info if self.audit is not None else info
 
     def store(self, step: tuple, by_expert: bool) -> None:
         """Into the replay: the step (or, with --n-step N, each N-step window it completes);
@@ -148,7 +151,9 @@ class ArmState:
             if expert:
                 self.arm.replay.add_corrections(*t)
 
-    def end_episode(self) -> np.ndarray:
+    def end_episode(self, info: dict) -> np.ndarray:
+        success = self.arm.spec.read_success(self.true_info(info), self.arm.cfg.success_radius)
+        self.res.ep_successes += int(success)
         obs, _ = self.tape.reset()
         self.arm.intervener.reset()
         self.policy.reset()
@@ -175,6 +180,7 @@ class ArmState:
         c["interventions"].append(res.interventions)
         c.setdefault("episodes", []).append(res.episodes)
         c.setdefault("iv_episodes", []).append(res.iv_episodes)
+        c.setdefault("ep_successes", []).append(res.ep_successes)
         means = self.meter.flush(res.diag, step)
         if self.audit is not None:
             self.audit.flush(res.reward_audit, step)

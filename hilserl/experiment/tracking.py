@@ -39,6 +39,7 @@ class ArmResult:
     interventions: int = 0  # expert steps taken online (each one also counts as an online sample)
     episodes: int = 0  # online episodes finished
     iv_episodes: int = 0  # of which the expert drove at least one step
+    ep_successes: int = 0  # of which ended at the task's success (whoever drove; the true one)
     # the learner's diagnostics, averaged over the env steps since the previous evaluation
     diag: dict = field(default_factory=lambda: {"steps": []})
     # --reward classifier: its claims against the truth per eval interval (``Audit``)
