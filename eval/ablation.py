@@ -27,17 +27,21 @@ from eval.stats import (
 ABLATION_KEYS = ("hil_online_successes", "hil_online_best_metric", "hil_online_max_metric")
 
 
-def load_variant(folder: Path) -> list[dict]:
+def load_variant(folder: Path, seeds: list[int] | None = None) -> list[dict]:
+    """The finished runs under ``folder`` (only training seeds ``seeds``, when given)."""
     runs = []
     for m in sorted(Path(folder).glob("**/metrics.json")):
         if "report" not in m.parts:
             run = load_run(m.parent)
+            if seeds and run["seed"] not in seeds:
+                continue
             missing = [k for k in ABLATION_KEYS if k not in run]
             if missing:
                 raise ValueError(f"{m} lacks {', '.join(missing)} (not an ablation run?)")
             runs.append(run)
     if not runs:
-        raise FileNotFoundError(f"no finished runs under {folder}")
+        among = f" of seeds {' '.join(map(str, seeds))}" if seeds else ""
+        raise FileNotFoundError(f"no finished runs{among} under {folder}")
     check_comparable(runs)
     return sorted(runs, key=lambda r: r["seed"])
 
@@ -108,8 +112,8 @@ def variant_row(name: str, runs: list[dict]) -> dict:
     return row
 
 
-def build(folders: list[Path]) -> list[dict]:
-    return [variant_row(Path(f).name, load_variant(Path(f))) for f in folders]
+def build(folders: list[Path], seeds: list[int] | None = None) -> list[dict]:
+    return [variant_row(Path(f).name, load_variant(Path(f), seeds)) for f in folders]
 
 
 def _succ(t) -> str:

@@ -242,3 +242,32 @@ def test_plot_run_curve(tmp_path):
     png = write_run_curve(fake_metrics(0), tmp_path / "fig" / "curve.png")
     assert png.read_bytes().startswith(b"\x89PNG")
     assert [p.name for p in png.parent.iterdir()] == ["curve.png"]
+
+
+def test_report_ablation_seeds_keeps_only_those_seeds(tmp_path, hilserl_cmd):
+    """`hilserl report --ablation A B --seeds ...`: tuning seeds reported apart from the
+    confirmation seeds of the same folders; a seed no variant has is a one-line error."""
+    import subprocess
+
+    extra = {"hil_online_successes": 10, "hil_online_best_metric": 0.065,
+             "hil_online_max_metric": 0.07, "interventions": 0}  # fmt: skip
+    for variant, k in (("base", 9), ("other", 12)):
+        for s in SEEDS:
+            write_run(tmp_path / variant / f"seed{s}",
+                      fake_metrics(s, hil_final_successes=k + s, **extra))  # fmt: skip
+
+    def report(*args):
+        return subprocess.run([*hilserl_cmd, "report", "--ablation", str(tmp_path / "base"),
+                               str(tmp_path / "other"), *args], capture_output=True, text=True,
+                              timeout=120)  # fmt: skip
+
+    every, some = report(), report("--seeds", "0", "2")
+    assert every.returncode == some.returncode == 0, some.stderr
+    assert "9/30 10/30 11/30" in every.stdout and " 90 " in every.stdout
+    assert "9/30 11/30" in some.stdout and "10/30" not in some.stdout and " 60 " in some.stdout
+    bad = report("--seeds", "7")
+    assert bad.returncode != 0 and "no finished runs of seeds 7 under" in bad.stderr
+    assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr
+    no = subprocess.run([*hilserl_cmd, "report", str(tmp_path / "base"), "--seeds", "0"],
+                        capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert no.returncode == 2 and "--seeds needs --ablation" in no.stderr

@@ -116,11 +116,13 @@ def cmd_report(ns: argparse.Namespace) -> int:
     missing = [str(d) for d in dirs if not d.is_dir()]
     if missing:
         raise CliError(f"not a directory: {', '.join(missing)}")
+    if ns.seeds and not ns.ablation:
+        raise CliError("--seeds needs --ablation")
     if ns.ablation:
         from eval import ablation
         from hilserl.core.io import atomic_write_text
 
-        rows = ablation.build(dirs)
+        rows = ablation.build(dirs, ns.seeds)
         print(ablation.to_text(rows), end="")
         if ns.out:
             atomic_write_text(Path(ns.out) / "ablation.md", ablation.to_text(rows, markdown=True))

@@ -171,6 +171,11 @@ def _report_parser(sub) -> None:
     rep.add_argument(
         "--leaderboard", default="", metavar="FILE", help="print a `hilserl grade` leaderboard"
     )
+    rep.add_argument(
+        "--seeds", type=int, nargs="+", metavar="SEED",
+        help="with --ablation: only these training seeds of each variant (tuning seeds apart "
+        "from confirmation seeds)",
+    )  # fmt: skip
 
 
 def _grade_parser(sub) -> None:
