@@ -36,15 +36,8 @@ from hilserl.experiment import Dims
 def recount(run: Path) -> dict:
     """The run's online episodes: when each ended (online step) and whether at the goal."""
     cfg = read_json(run / "config.json")
-    if (
-        cfg.get("n_step", 1) > 1
-        or cfg.get("chunk", 1) > 1
-        or cfg.get("reward")
-        in (
-            "classifier",
-            "oracle",
-        )
-    ):
+    windows = cfg.get("n_step", 1) > 1 or cfg.get("chunk", 1) > 1
+    if windows or cfg.get("reward") in ("classifier", "oracle"):
         raise ValueError(f"{run}: a --n-step/--chunk or learned-reward run cannot be recounted")
     spec = tasks.get(cfg["env_id"]).with_reward(cfg.get("reward") or "")
     dims, radius = Dims.of(spec), cfg.get("success_radius") or spec.success_radius
@@ -75,14 +68,12 @@ def intervals(r: dict) -> list[tuple[int, int]]:
     """(successes, episodes) ending in each eval interval, checked against the run's own count."""
     ends, wins = np.asarray(r["ends"]), np.asarray(r["wins"])
     marks = r["curve"]["steps"]
-    out = [
-        (int(wins[(ends > lo) & (ends <= hi)].sum()), int(((ends > lo) & (ends <= hi)).sum()))
-        for lo, hi in zip(marks[:-1], marks[1:], strict=True)
-    ]
+    out = []
+    for lo, hi in zip(marks[:-1], marks[1:], strict=True):
+        inside = (ends > lo) & (ends <= hi)
+        out.append((int(wins[inside].sum()), int(inside.sum())))
     own = r["curve"].get("ep_successes")
-    if own is not None and [b - a for a, b in zip(own[:-1], own[1:], strict=True)] != [
-        k for k, _ in out
-    ]:
+    if own is not None and np.diff(own).tolist() != [k for k, _ in out]:
         raise ValueError(f"seed {r['seed']}: the recount disagrees with the run's own count")
     return out
 
