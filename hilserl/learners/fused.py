@@ -133,7 +133,9 @@ def _critic_fwd(c, x, ln: float):
             rstds.append(rstd)
         saved.append(z)
         h = torch.relu(z)
-    return torch.baddbmm(c[-1], h, c[-2]).squeeze(-1), saved, rstds
+    # the (H, 1) output layer as a product and a sum, not a bmm: MKL's batched GEMV runs at
+    # ~1 GFLOP/s here, where Inductor fuses this into one reduction (benchmarks/profile_update)
+    return (h * c[-2].transpose(1, 2)).sum(-1) + c[-1][..., 0], saved, rstds
 
 
 def _critic_bwd(c, saved, rstds, dq, ln: float, act_dim: int = 0):
@@ -141,7 +143,7 @@ def _critic_bwd(c, saved, rstds, dq, ln: float, act_dim: int = 0):
     gradient w.r.t. the action columns of the input (no weight gradients)."""
     g = dq.unsqueeze(-1)
     weights = not act_dim
-    grads = [torch.bmm(torch.relu(saved[-1]).transpose(1, 2), g), g.sum(1, keepdim=True)]
+    grads = [(torch.relu(saved[-1]) * g).sum(1).unsqueeze(-1), g.sum(1, keepdim=True)]
     dh = g * c[-2].transpose(1, 2)
     for i in range(len(saved) - 1, 0, -1):
         pre = saved[i]
