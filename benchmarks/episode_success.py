@@ -83,27 +83,39 @@ def _cell(k: int, n: int) -> str:
     return f"{k}/{n} = {k / max(n, 1):.2f} [{lo:.2f}, {hi:.2f}]"
 
 
+def _table(folders: list[Path], seeds) -> list[str]:
+    """The table's rows, one per folder; ValueError or FileNotFoundError on bad input."""
+    rows = []
+    for folder in folders:
+        runs = [d for d in find_runs([folder]) if (d / "state" / "hil.pt").is_file()]
+        if seeds:  # before the recount, which re-steps every online transition
+            runs = [d for d in runs if int(read_json(d / "config.json")["seed"]) in seeds]
+        found = sorted((recount(d) for d in runs), key=lambda r: r["seed"])
+        if not found:
+            raise ValueError(f"no finished HIL-SERL run under {folder}")
+        per = [intervals(r) for r in found]
+        first = [sum(x[0][i] for x in per) for i in (0, 1)]
+        last = [sum(x[-1][i] for x in per) for i in (0, 1)]
+        every = [sum(k for x in per for k, _ in x), sum(n for x in per for _, n in x)]
+        names = " ".join(str(r["seed"]) for r in found)
+        rows.append(f"| {folder.name} | {names} | {_cell(*first)} | {_cell(*last)} | "
+                    f"{_cell(*every)} |")  # fmt: skip
+    return rows
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("folders", nargs="+", type=Path)
     p.add_argument("--seeds", type=int, nargs="+", help="only these training seeds")
     a = p.parse_args(argv)
+    try:
+        rows = _table(a.folders, set(a.seeds or ()))
+    except (ValueError, FileNotFoundError, KeyError) as e:
+        print(f"episode_success: {e}", file=sys.stderr)
+        return 2
     print("| folder | seeds | first eval interval | last eval interval | all online episodes |")
     print("| --- | --- | --- | --- | --- |")
-    for folder in a.folders:
-        runs = [d for d in find_runs([folder]) if (d / "state" / "hil.pt").is_file()]
-        found = [recount(d) for d in runs]
-        found = sorted((r for r in found if not a.seeds or r["seed"] in a.seeds),
-                       key=lambda r: r["seed"])  # fmt: skip
-        if not found:
-            print(f"episode_success: no finished HIL-SERL run under {folder}", file=sys.stderr)
-            return 2
-        per = [intervals(r) for r in found]
-        first = [sum(x[0][i] for x in per) for i in (0, 1)]
-        last = [sum(x[-1][i] for x in per) for i in (0, 1)]
-        every = [sum(k for x in per for k, _ in x), sum(n for x in per for _, n in x)]
-        seeds = " ".join(str(r["seed"]) for r in found)
-        print(f"| {folder.name} | {seeds} | {_cell(*first)} | {_cell(*last)} | {_cell(*every)} |")
+    print("\n".join(rows))
     return 0
 
 

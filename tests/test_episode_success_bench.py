@@ -78,3 +78,18 @@ def test_a_run_the_count_cannot_replay_is_refused(bench, push_run, tmp_path):
     (bad / "config.json").write_text(json.dumps(cfg | {"n_step": 3}))
     with pytest.raises(ValueError, match="cannot be recounted"):
         bench.recount(bad)
+
+
+def test_bad_input_is_one_line_and_seeds_filter_before_the_recount(bench, push_run, capsys):
+    out, _ = push_run
+    assert bench.main([str(out.parent / "missing")]) == 2
+    assert (
+        capsys.readouterr()
+        .err.strip()
+        .endswith("no such directory: " + str(out.parent / "missing"))
+    )
+    assert bench.main([str(out.parent), "--seeds", "4"]) == 2  # the folder holds seed 3 only
+    err = capsys.readouterr()
+    assert err.out == "" and err.err.count("\n") == 1 and "no finished HIL-SERL run" in err.err
+    assert bench.main([str(out.parent), "--seeds", "3"]) == 0
+    assert f"| {out.parent.name} | 3 |" in capsys.readouterr().out
