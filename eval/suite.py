@@ -184,12 +184,16 @@ def _single_seed_note(a: dict) -> str:
     return f"{one} task(s) with one seed add no spread to the interval"
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def aggregate_lines(suite: dict) -> list[str]:
     """One line per arm: IQM, mean and optimality gap of the normalised scores, with intervals."""
     lines = []
     for arm, a in suite["aggregate"].items():
         figs = "  ".join(f"{label} {_interval(a[k])}" for k, label in STATS)
-        lines.append(f"{SHORT[arm]:<8}  {figs}  ({a['tasks']} tasks, {a['runs']} runs)")
+        lines.append(f"{SHORT[arm]:<8}  {figs}  ({_count(a['tasks'], 'task')}, {_count(a['runs'], 'run')})")
         if note := _single_seed_note(a):
             lines[-1] += f" -- {note}"
     return lines
@@ -198,7 +202,7 @@ def aggregate_lines(suite: dict) -> list[str]:
 def _head(suite: dict) -> tuple[str, str]:
     b = suite["bootstrap"]
     return (
-        f"suite: {len(suite['tasks'])} tasks, {suite['runs']} runs. prior, scratch, HIL-SERL: "
+        f"suite: {_count(len(suite['tasks']), 'task')}, {_count(suite['runs'], 'run')}. prior, scratch, HIL-SERL: "
         "final success k/N on each task's test seeds, pooled over training seeds [Wilson 95% "
         "CI]\nsamples: online samples to threshold, median over seeds (seeds that reached it); "
         "random / expert: the success rates a score is normalised by",

@@ -98,6 +98,14 @@ def test_suite_bad_input_is_one_line_and_runs_nothing(tmp_path, args, needle):
     assert not list(out.glob("*/seed*"))
 
 
+def test_suite_out_on_a_file_names_the_path_not_an_errno(tmp_path):
+    out = tmp_path / "taken"
+    out.write_text("a finished result")
+    line = one_error_line(cli("suite", "--smoke", "--tasks", "pusher_reach", "--out", out), "suite")
+    assert f"{out}: file exists" in line and "Errno" not in line
+    assert out.read_text() == "a finished result"
+
+
 # ---- the normalised score and its aggregate, on made-up numbers --------------------------------
 def test_normalise_puts_random_at_0_and_expert_at_1():
     assert suite_table.normalise(0.2, 0.2, 0.8) == 0.0

@@ -80,6 +80,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except (CliError, ValueError, OSError, ImportError, SweepFailed) as e:  # a missing extra too
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        if isinstance(e, OSError) and e.strerror and e.filename:  # not "[Errno 17] ..."
+            msg = f"{e.filename}: {e.strerror.lower()}"
         print(f"{prog}: error: {msg}", file=sys.stderr)
         return EXIT_USAGE
 
