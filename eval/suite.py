@@ -193,7 +193,8 @@ def aggregate_lines(suite: dict) -> list[str]:
     lines = []
     for arm, a in suite["aggregate"].items():
         figs = "  ".join(f"{label} {_interval(a[k])}" for k, label in STATS)
-        lines.append(f"{SHORT[arm]:<8}  {figs}  ({_count(a['tasks'], 'task')}, {_count(a['runs'], 'run')})")
+        size = f"{_count(a['tasks'], 'task')}, {_count(a['runs'], 'run')}"
+        lines.append(f"{SHORT[arm]:<8}  {figs}  ({size})")
         if note := _single_seed_note(a):
             lines[-1] += f" -- {note}"
     return lines
@@ -201,8 +202,9 @@ def aggregate_lines(suite: dict) -> list[str]:
 
 def _head(suite: dict) -> tuple[str, str]:
     b = suite["bootstrap"]
+    size = f"{_count(len(suite['tasks']), 'task')}, {_count(suite['runs'], 'run')}"
     return (
-        f"suite: {_count(len(suite['tasks']), 'task')}, {_count(suite['runs'], 'run')}. prior, scratch, HIL-SERL: "
+        f"suite: {size}. prior, scratch, HIL-SERL: "
         "final success k/N on each task's test seeds, pooled over training seeds [Wilson 95% "
         "CI]\nsamples: online samples to threshold, median over seeds (seeds that reached it); "
         "random / expert: the success rates a score is normalised by",
