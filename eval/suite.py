@@ -184,7 +184,7 @@ def _single_seed_note(a: dict) -> str:
     return f"{one} task(s) with one seed add no spread to the interval"
 
 
-def _count(n: int, noun: str) -> str:
+def count_of(n: int, noun: str) -> str:
     return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
@@ -193,7 +193,7 @@ def aggregate_lines(suite: dict) -> list[str]:
     lines = []
     for arm, a in suite["aggregate"].items():
         figs = "  ".join(f"{label} {_interval(a[k])}" for k, label in STATS)
-        size = f"{_count(a['tasks'], 'task')}, {_count(a['runs'], 'run')}"
+        size = f"{count_of(a['tasks'], 'task')}, {count_of(a['runs'], 'run')}"
         lines.append(f"{SHORT[arm]:<8}  {figs}  ({size})")
         if note := _single_seed_note(a):
             lines[-1] += f" -- {note}"
@@ -202,7 +202,7 @@ def aggregate_lines(suite: dict) -> list[str]:
 
 def _head(suite: dict) -> tuple[str, str]:
     b = suite["bootstrap"]
-    size = f"{_count(len(suite['tasks']), 'task')}, {_count(suite['runs'], 'run')}"
+    size = f"{count_of(len(suite['tasks']), 'task')}, {count_of(suite['runs'], 'run')}"
     return (
         f"suite: {size}. prior, scratch, HIL-SERL: "
         "final success k/N on each task's test seeds, pooled over training seeds [Wilson 95% "

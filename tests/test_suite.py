@@ -180,7 +180,7 @@ def test_suite_runs_every_task_and_seed(smoke_suite):
     for task in ("pusher_reach", "pusher_push"):
         m = json.loads((out / task / "seed0" / "metrics.json").read_text())
         assert m["task"] == task and m["arms"] == ["hil"]
-        assert "suite [" in p.stdout and f"{task}: 1 runs, 0 already finished" in p.stdout
+        assert "suite [" in p.stdout and f"{task}: 1 run, 0 already finished" in p.stdout
     assert (out / "report" / "suite.txt").read_text() in p.stdout
 
 
@@ -193,7 +193,7 @@ def test_a_rerun_skips_the_finished_runs(smoke_suite):
     p = cli(*SMOKE, "--tasks", "pusher_reach", "pusher_push", "--out", out)
     assert p.returncode == 0, p.stderr
     for task, data in before.items():
-        assert f"{task}: 1 runs, 1 already finished, 0 to run" in p.stdout
+        assert f"{task}: 1 run, 1 already finished, 0 to run" in p.stdout
         assert (out / task / "seed0" / "metrics.json").read_bytes() == data
 
 
@@ -245,7 +245,7 @@ def test_the_whole_suite_smoke_runs_and_reports_an_aggregate(smoke_suite, tmp_pa
     shutil.copytree(smoke_suite[0], out)
     p = cli(*SMOKE, "--out", out, timeout=1200)
     assert p.returncode == 0, p.stderr
-    assert "pusher_reach: 1 runs, 1 already finished, 0 to run" in p.stdout
+    assert "pusher_reach: 1 run, 1 already finished, 0 to run" in p.stdout
     for task in tasks.SUITE:
         assert (out / task / "seed0" / "metrics.json").is_file(), task
     lines = p.stdout.splitlines()

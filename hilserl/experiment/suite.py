@@ -17,6 +17,7 @@ import time
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
+from eval.suite import count_of
 from hilserl.cli.suite_report import MARKER  # DIR/suite.json: `hilserl report` reads a suite
 from hilserl.config import RunConfig
 from hilserl.core.io import atomic_write_json, read_json
@@ -109,8 +110,9 @@ def suite(
         _mark(out, names, seeds)
         total = sum(len(j) for j in jobs.values())
         done = sum(status(c) == "finished" for j in jobs.values() for c in j)
-        print(f"suite: {len(names)} tasks x {len(seeds)} seeds ({arms}): {total} runs, "
-              f"{done if not force else 0} already finished", flush=True)  # fmt: skip
+        print(f"suite: {count_of(len(names), 'task')} x {count_of(len(seeds), 'seed')} ({arms}): "
+              f"{count_of(total, 'run')}, {done if not force else 0} already finished",
+              flush=True)  # fmt: skip
         for i, name in enumerate(names, 1):
             err = _task_sweep(i, len(names), bases[name], jobs[name], seeds, out / name,
                               workers, backend, ray_address, quiet)  # fmt: skip
@@ -139,8 +141,8 @@ def _task_sweep(i, n, base, jobs, seeds, out: Path, workers, backend, address, q
     """One task's sweep; its printout goes to ``out/sweep.log`` under ``--quiet``. Returns the
     failure line ('' when every run finished)."""
     finished = 0 if base.force else sum(status(c) == "finished" for c in jobs)
-    print(f"suite [{i}/{n}] {base.env_id}: {len(jobs)} runs, {finished} already finished, "
-          f"{len(jobs) - finished} to run -> {out}", flush=True)  # fmt: skip
+    print(f"suite [{i}/{n}] {base.env_id}: {count_of(len(jobs), 'run')}, {finished} already "
+          f"finished, {len(jobs) - finished} to run -> {out}", flush=True)  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
     with contextlib.ExitStack() as stack:
         if quiet:

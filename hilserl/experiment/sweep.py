@@ -19,6 +19,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
 
+from eval.suite import count_of
 from hilserl.config import RunConfig
 from hilserl.core.errors import SweepFailed  # noqa: F401  (raised here, caught by the CLI)
 from hilserl.core.io import read_json
@@ -144,7 +145,7 @@ def _sweep(base, jobs, todo, out: Path, workers, backend, ray_address) -> dict:
     from hilserl.cli.report import write_report
 
     print(
-        f"sweep: {len(jobs)} runs, {len(jobs) - len(todo)} already finished, "
+        f"sweep: {count_of(len(jobs), 'run')}, {len(jobs) - len(todo)} already finished, "
         f"{len(todo)} to run on {backend} ({workers} workers)",
         flush=True,
     )
