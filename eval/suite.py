@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import statistics
+from collections.abc import Sequence
 from pathlib import Path
 
 from eval.runs import ARMS, check_comparable
@@ -116,14 +117,22 @@ def _order(task: str) -> tuple:
     return (names.index(task), "") if task in names else (len(names), task)
 
 
-def build_suite(runs: list[dict], reps: int = REPS, seed: int = BOOT_SEED) -> dict:
-    """The suite table and, per arm, the aggregate normalised score over task x seed."""
-    if not runs:
+def build_suite(runs: list[dict], reps: int = REPS, seed: int = BOOT_SEED,
+                saved: Sequence[dict] = ()) -> dict:  # fmt: skip
+    """The suite table and, per arm, the aggregate normalised score over task x seed.
+
+    ``saved``: task rows of earlier reports (``load_saved``), merged in beside the runs' own,
+    each task from one source only; their scores are re-normalised by the task's reference."""
+    if not runs and not saved:
         raise ValueError("no finished runs to report")
     by_task: dict[str, list[dict]] = {}
     for r in runs:
         by_task.setdefault(task_of(r), []).append(r)
-    rows = [task_row(t, by_task[t]) for t in sorted(by_task, key=_order)]
+    rows = [task_row(t, v) for t, v in by_task.items()] + [_renormalised(r) for r in saved]
+    names = [r["task"] for r in rows]
+    if dup := sorted({t for t in names if names.count(t) > 1}):
+        raise ValueError(f"task {', '.join(dup)} is in more than one source: give each once")
+    rows.sort(key=lambda r: _order(r["task"]))
     agg = {}
     for arm in ARMS:
         scores = {r["task"]: r["arms"][arm]["per_seed_score"] for r in rows if r["arms"][arm]}
@@ -131,7 +140,50 @@ def build_suite(runs: list[dict], reps: int = REPS, seed: int = BOOT_SEED) -> di
             agg[arm] = {**aggregate(scores, reps=reps, seed=seed), "tasks": len(scores),
                         "single_seed_tasks": sum(len(v) == 1 for v in scores.values())}  # fmt: skip
     return {"tasks": rows, "aggregate": agg, "bootstrap": {"reps": reps, "seed": seed},
-            "runs": len(runs)}  # fmt: skip
+            "runs": len(runs) + sum(len(r["seeds"]) for r in saved)}  # fmt: skip
+
+
+ROW_KEYS, CELL_KEYS = {"task", "seeds", "arms"}, {"successes", "n", "per_seed_success", "seeds"}
+
+
+def load_saved(path: str | Path) -> list[dict]:
+    """The task rows of a saved suite report (the suite.json ``hilserl report`` writes), each
+    marked with ``source``: the file and, where the file names one, where it was measured
+    (its top-level ``provenance``). A file that is not such a report is a ValueError."""
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError) as err:
+        raise ValueError(f"{path}: not a readable suite report ({err})") from None
+    rows = doc.get("tasks") if isinstance(doc, dict) else None
+    ok = isinstance(rows, list) and bool(rows) and all(map(_valid_row, rows))
+    if not ok:
+        raise ValueError(f"{path}: not a suite report (a suite.json from `hilserl report`)")
+    where = doc.get("provenance")
+    source = f"{path}" + (f" ({where})" if isinstance(where, str) and where else "")
+    return [{**r, "source": source} for r in rows]
+
+
+def _valid_row(r) -> bool:
+    if not (isinstance(r, dict) and r.keys() >= ROW_KEYS and isinstance(r["task"], str)
+            and isinstance(r["seeds"], list) and isinstance(r["arms"], dict)):  # fmt: skip
+        return False
+    return all(c is None or _valid_cell(c) for c in r["arms"].values())
+
+
+def _valid_cell(c) -> bool:
+    rates = c.get("per_seed_success") if isinstance(c, dict) else None
+    return (c.keys() >= CELL_KEYS and isinstance(rates, list) and isinstance(c["seeds"], list)
+            and len(rates) == len(c["seeds"])
+            and all(isinstance(x, (int, float)) and 0 <= x <= 1 for x in rates))  # fmt: skip
+
+
+def _renormalised(row: dict) -> dict:
+    """A saved row's per-seed scores, against the task's reference as it stands now."""
+    ref = reference_success(row["task"])
+    arms = {a: None if c is None else {**c, "per_seed_score": [
+                normalise(s, ref["random"], ref["expert"]) for s in c["per_seed_success"]]}
+            for a, c in row["arms"].items() if a in ARMS}  # fmt: skip
+    return {**row, "reference": ref, "arms": {a: arms.get(a) for a in ARMS}}
 
 
 # ----------------------------------------------------------------------------- rendering
@@ -232,7 +284,7 @@ def to_text(suite: dict) -> str:
     lines = [head, *("  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
                      for row in table), "", agg]  # fmt: skip
     lines += ["  " + line for line in aggregate_lines(suite)]
-    return "\n".join([*lines, *_foot(suite), *_unfinished(suite)]) + "\n"
+    return "\n".join([*lines, *_foot(suite), *_sources(suite), *_unfinished(suite)]) + "\n"
 
 
 def to_markdown(suite: dict) -> str:
@@ -248,11 +300,24 @@ def to_markdown(suite: dict) -> str:
         lines.append(f"| {SHORT[arm]} | {figs} | {a['tasks']} | {a['runs']} |")
     notes = {_single_seed_note(a) for a in suite["aggregate"].values()} - {""}
     lines += [f"\n{n[0].upper()}{n[1:]}." for n in sorted(notes)]
-    return "\n".join([*lines, "", *_foot(suite), *_unfinished(suite)]) + "\n"
+    src = [
+        f"- {x.strip()}" if x.startswith("  ") else f"\n{x.capitalize()}\n" for x in _sources(suite)
+    ]
+    return "\n".join([*lines, "", *_foot(suite), *src, *_unfinished(suite)]) + "\n"
 
 
 def to_json(suite: dict) -> str:
     return json.dumps(suite, indent=2, sort_keys=True, allow_nan=False) + "\n"
+
+
+def _sources(suite: dict) -> list[str]:
+    """Where each task's row came from, when some came from saved reports."""
+    by: dict[str, list[str]] = {}
+    for r in suite["tasks"]:
+        by.setdefault(r.get("source") or "the run folders given", []).append(r["task"])
+    if len(by) == 1 and "the run folders given" in by:
+        return []
+    return ["sources:", *(f"  {', '.join(t)}: {src}" for src, t in by.items())]
 
 
 def _unfinished(suite: dict) -> list[str]:

@@ -112,10 +112,14 @@ def cmd_report(ns: argparse.Namespace) -> int:
         return 0
     if not ns.dirs:
         raise CliError("give run directories (or --leaderboard FILE)")
-    dirs = [Path(d) for d in ns.dirs]
-    missing = [str(d) for d in dirs if not d.is_dir()]
+    srcs = [Path(d) for d in ns.dirs]
+    saved = [p for p in srcs if p.suffix == ".json" and not p.is_dir()]
+    dirs = [p for p in srcs if p not in saved]
+    missing = [str(d) for d in [*dirs, *saved] if not (d.is_dir() or d in saved and d.is_file())]
     if missing:
-        raise CliError(f"not a directory: {', '.join(missing)}")
+        raise CliError(f"not a directory (or a saved suite.json): {', '.join(missing)}")
+    if saved and ns.ablation:
+        raise CliError("--ablation reads run folders, not a saved suite.json")
     if ns.seeds and not ns.ablation:
         raise CliError("--seeds needs --ablation")
     if ns.ablation:
@@ -129,13 +133,19 @@ def cmd_report(ns: argparse.Namespace) -> int:
             atomic_write_text(Path(ns.out) / "ablation.txt", ablation.to_text(rows))
             print(f"\nwrote {ns.out}/ablation.md, ablation.txt")
         return 0
-    if not find_runs(dirs):
+    if not saved and not find_runs(dirs):
         raise CliError(f"no finished runs (metrics.json) under {' '.join(ns.dirs)}")
+    if not dirs and not ns.out:
+        raise CliError("give --out: every source is a saved suite.json")
     out = Path(ns.out) if ns.out else dirs[0] / "report"
     from hilserl.cli.suite_report import is_suite, write_suite_report
 
-    # several tasks' runs (a `hilserl suite` folder): the suite table; one task's: its ledger
-    paths = (write_suite_report if is_suite(dirs) else write_report)(dirs, out)
+    # several tasks' runs (a `hilserl suite` folder), or saved suite reports: the suite table;
+    # one task's runs: its ledger
+    if saved or is_suite(dirs):
+        paths = write_suite_report(dirs, out, saved)
+    else:
+        paths = write_report(dirs, out)
     print(paths["txt"].read_text(), end="")
     print(f"\nwrote {', '.join(str(p) for p in paths.values())}")
     return 0

@@ -160,7 +160,12 @@ def _report_parser(sub) -> None:
     rep = _command(
         sub, cmd_report, "report", help="ledgers and figures from finished run directories"
     )
-    rep.add_argument("dirs", nargs="*", help="run directories, or folders holding them")
+    rep.add_argument(
+        "dirs",
+        nargs="*",
+        help="run directories, or folders holding them; a saved suite report (suite.json) "
+        "merges into the suite table",
+    )
     rep.add_argument("--out", default="", help="report folder (default DIR/report)")
     rep.add_argument(
         "--ablation",

@@ -26,16 +26,20 @@ def is_suite(run_dirs: Iterable[str | os.PathLike]) -> bool:
 
 
 def write_suite_report(
-    run_dirs: Iterable[str | os.PathLike], out_dir: str | os.PathLike
+    run_dirs: Iterable[str | os.PathLike],
+    out_dir: str | os.PathLike,
+    saved: Iterable[str | os.PathLike] = (),
 ) -> dict[str, Path]:
     """suite.{txt,md,json} and suite.png in ``out_dir``; unfinished runs are listed, not
-    counted; no finished run at all is an error."""
+    counted; no finished run at all is an error. ``saved``: suite.json files of earlier
+    reports (of other tasks, say, measured elsewhere), merged into the table and the score."""
     from eval.plots import suite_figure
 
+    rows = [row for path in saved for row in suite_table.load_saved(path)]
     runs, unfinished = load_runs(run_dirs)
-    if not runs:
+    if not runs and not rows:
         raise ValueError("no finished runs found" + "".join(f"\n  {u}" for u in unfinished))
-    table = {**suite_table.build_suite(runs), "unfinished": unfinished}
+    table = {**suite_table.build_suite(runs, saved=rows), "unfinished": unfinished}
     out_dir = Path(out_dir)
     renderers = {
         "txt": suite_table.to_text,
