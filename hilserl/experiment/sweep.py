@@ -146,7 +146,7 @@ def _sweep(base, jobs, todo, out: Path, workers, backend, ray_address) -> dict:
 
     print(
         f"sweep: {count_of(len(jobs), 'run')}, {len(jobs) - len(todo)} already finished, "
-        f"{len(todo)} to run on {backend} ({workers} workers)",
+        f"{len(todo)} to run on {backend} ({count_of(workers, 'worker')})",
         flush=True,
     )
     t0 = time.perf_counter()
