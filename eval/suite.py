@@ -107,7 +107,19 @@ def task_row(task: str, runs: list[dict]) -> dict:
     spec, ref = _spec(task), reference_success(task)
     return {"task": task, "tags": list(spec.tags) if spec is not None else [],
             "seeds": sorted(r["seed"] for r in runs), "reference": ref,
-            "arms": {a: _arm_cell(runs, a, ref) for a in ARMS}}  # fmt: skip
+            "arms": {a: _arm_cell(runs, a, ref) for a in ARMS},
+            "measured_on": _measured_on(runs)}  # fmt: skip
+
+
+def _measured_on(runs: list[dict]) -> str | None:
+    """The commits and machines a task's runs recorded (metrics.json's ``provenance``)."""
+    from hilserl.core.provenance import describe
+
+    seen = sorted({d for r in runs if (d := describe(r.get("provenance")))})
+    unknown = sum(describe(r.get("provenance")) is None for r in runs)
+    if seen and unknown:
+        seen.append(f"{count_of(unknown, 'run')} that recorded none")
+    return "; ".join(seen) or None
 
 
 def _order(task: str) -> tuple:
@@ -139,8 +151,10 @@ def build_suite(runs: list[dict], reps: int = REPS, seed: int = BOOT_SEED,
         if scores:
             agg[arm] = {**aggregate(scores, reps=reps, seed=seed), "tasks": len(scores),
                         "single_seed_tasks": sum(len(v) == 1 for v in scores.values())}  # fmt: skip
+    where = sorted({r["measured_on"] for r in rows if r.get("measured_on")})
     return {"tasks": rows, "aggregate": agg, "bootstrap": {"reps": reps, "seed": seed},
-            "runs": len(runs) + sum(len(r["seeds"]) for r in saved)}  # fmt: skip
+            "runs": len(runs) + sum(len(r["seeds"]) for r in saved),
+            "provenance": "; ".join(where) or None}  # fmt: skip
 
 
 ROW_KEYS, CELL_KEYS = {"task", "seeds", "arms"}, {"successes", "n", "per_seed_success", "seeds"}
@@ -158,9 +172,13 @@ def load_saved(path: str | Path) -> list[dict]:
     ok = isinstance(rows, list) and bool(rows) and all(map(_valid_row, rows))
     if not ok:
         raise ValueError(f"{path}: not a suite report (a suite.json from `hilserl report`)")
-    where = doc.get("provenance")
-    source = f"{path}" + (f" ({where})" if isinstance(where, str) and where else "")
-    return [{**r, "source": source} for r in rows]
+    where = doc.get("provenance") if isinstance(doc.get("provenance"), str) else None
+    out = []
+    for r in rows:  # a row's own record first (reports since metrics.json had provenance)
+        on = r.get("measured_on") if isinstance(r.get("measured_on"), str) else where
+        out.append({**r, "measured_on": on or None,
+                    "source": f"{path}" + (f" ({on})" if on else "")})  # fmt: skip
+    return out
 
 
 def _valid_row(r) -> bool:
@@ -311,11 +329,14 @@ def to_json(suite: dict) -> str:
 
 
 def _sources(suite: dict) -> list[str]:
-    """Where each task's row came from, when some came from saved reports."""
+    """Where each task's row came from and was measured, when saved reports gave some or the
+    runs recorded their commit and machine."""
     by: dict[str, list[str]] = {}
+    here = "the run folders given"
     for r in suite["tasks"]:
-        by.setdefault(r.get("source") or "the run folders given", []).append(r["task"])
-    if len(by) == 1 and "the run folders given" in by:
+        on = f" ({r['measured_on']})" if r.get("measured_on") else ""
+        by.setdefault(r.get("source") or here + on, []).append(r["task"])
+    if list(by) == [here]:
         return []
     return ["sources:", *(f"  {', '.join(t)}: {src}" for src, t in by.items())]
 

@@ -78,6 +78,10 @@ def test_run_smoke_artefacts(smoke_run):
     assert m["preset"] == "reference" and cfg["preset"] == "reference"
     assert "log-std init -3" in m["arm_settings"]["hil"]
     assert "log-std init 0" in m["arm_settings"]["scratch"]  # SAC's usual, not the primed arm's
+    # where it was measured: the kernels torch ran (numbers differ across them) and the versions
+    where = m["provenance"]
+    assert where["isa"] == torch.backends.cpu.get_cpu_capability()
+    assert where["torch"] == torch.__version__ and where["cpu"]
 
 
 def test_same_seed_identical_metrics(smoke_run, tmp_path, hilserl_cmd):

@@ -36,15 +36,18 @@ def _saved(tmp_path, runs, name="dial.json", provenance="commit abc1234, a test 
 
 
 def _without_source(suite: dict) -> dict:
-    return {**suite, "tasks": [{k: v for k, v in r.items() if k != "source"}
-                               for r in suite["tasks"]]}  # fmt: skip
+    where = {"source", "measured_on"}
+    rows = [{k: v for k, v in r.items() if k not in where} for r in suite["tasks"]]
+    return {**suite, "provenance": None, "tasks": rows}
 
 
 def test_a_saved_report_and_runs_give_the_score_of_all_the_runs_together(tmp_path):
     whole = suite_table.build_suite(DIAL + SLOT)
     saved = suite_table.load_saved(_saved(tmp_path, DIAL))
     merged = suite_table.build_suite(SLOT, saved=saved)
-    assert _without_source(merged) == whole  # table, per-seed scores, aggregate and run count
+    assert _without_source(merged) == _without_source(
+        whole
+    )  # table, per-seed scores, aggregate and run count
     assert merged["runs"] == 6 and merged["aggregate"]["hil"]["tasks"] == 2
     assert [r["task"] for r in merged["tasks"]] == ["pusher_dial", "pusher_slot"]  # suite order
     text = suite_table.to_text(merged)

@@ -24,6 +24,7 @@ from hilserl.core.errors import Interrupted
 from hilserl.core.evaluate import EvalResult, Evaluator
 from hilserl.core.io import atomic_torch_save, atomic_write_json, check_finite, safe_torch_load
 from hilserl.core.policies import RandomPolicy, TorchPolicy, actor_checkpoint
+from hilserl.core.provenance import provenance
 from hilserl.core.seeding import seed_sets, stream_seed
 from hilserl.core.system import bf16_native, resolve_precision, tune_malloc, worker_init
 from hilserl.experiment.arms import KINDS, arm_config, make_arm
@@ -235,6 +236,7 @@ def _run(cfg, spec: TaskSpec, dims: Dims, out: Path, state: Path, hooks: Hooks, 
     m["task"] = spec.name
     m["reward"] = cfg.reward or str(spec.kwargs.get("reward_type", "env"))
     m["precision"] = resolve_precision(cfg.precision, cfg.device)  # what the learners ran in
+    m["provenance"] = provenance()  # the commit and the CPU: figures compare only on alike kernels
     if stage is not None:
         from hilserl.experiment.classifier_stage import classifier_metrics
 
