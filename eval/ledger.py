@@ -11,7 +11,7 @@ import io
 import json
 import statistics
 
-from eval.runs import ARM_NAMES, ARMS, check_comparable, group_runs
+from eval.runs import ARM_NAMES, ARMS, check_comparable, group_runs, measured_on
 from eval.stats import (
     excludes_zero,
     newcombe_diff_interval,
@@ -152,6 +152,7 @@ def build_ledger(runs: list[dict]) -> dict:
         settings = {a: group[0].get("arm_settings", {}).get(a) for a in arms if a != "prior"}
         if group[0].get("reward"):
             settings["reward"] = _reward_line(group[0])
+        settings["measured on"] = measured_on(group)
         groups.append({"swept": swept, "label": labels.pop() if len(labels) == 1 else None,
                        "env_id": env_id, "threshold": threshold, "success_radius": radius,
                        "seeds": seeds, "rows": rows, "diffs": diffs, "vs_prior": vs_prior,

@@ -84,6 +84,18 @@ def check_comparable(runs: list[dict]) -> None:
                          "separately")  # fmt: skip
 
 
+def measured_on(runs: list[dict]) -> str | None:
+    """The commits and machines the runs recorded (metrics.json's ``provenance``), one line each;
+    None when none recorded one."""
+    from hilserl.core.provenance import describe
+
+    seen = sorted({d for r in runs if (d := describe(r.get("provenance")))})
+    unknown = sum(describe(r.get("provenance")) is None for r in runs)
+    if seen and unknown:
+        seen.append(f"{unknown} run{'s' * (unknown != 1)} that recorded none")
+    return "; ".join(seen) or None
+
+
 def _is_run_dir(path: Path) -> bool:
     return (path / "metrics.json").is_file() or (path / "config.json").is_file()
 

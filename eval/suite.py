@@ -24,7 +24,7 @@ import statistics
 from collections.abc import Sequence
 from pathlib import Path
 
-from eval.runs import ARMS, check_comparable
+from eval.runs import ARMS, check_comparable, measured_on
 from eval.stats import aggregate, wilson_interval
 
 REPS, BOOT_SEED = 2000, 0
@@ -108,18 +108,7 @@ def task_row(task: str, runs: list[dict]) -> dict:
     return {"task": task, "tags": list(spec.tags) if spec is not None else [],
             "seeds": sorted(r["seed"] for r in runs), "reference": ref,
             "arms": {a: _arm_cell(runs, a, ref) for a in ARMS},
-            "measured_on": _measured_on(runs)}  # fmt: skip
-
-
-def _measured_on(runs: list[dict]) -> str | None:
-    """The commits and machines a task's runs recorded (metrics.json's ``provenance``)."""
-    from hilserl.core.provenance import describe
-
-    seen = sorted({d for r in runs if (d := describe(r.get("provenance")))})
-    unknown = sum(describe(r.get("provenance")) is None for r in runs)
-    if seen and unknown:
-        seen.append(f"{count_of(unknown, 'run')} that recorded none")
-    return "; ".join(seen) or None
+            "measured_on": measured_on(runs)}  # fmt: skip
 
 
 def _order(task: str) -> tuple:

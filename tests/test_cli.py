@@ -6,7 +6,10 @@ import subprocess
 import pytest
 import torch
 
+from eval.ledger import build_ledger, to_terminal
+from eval.runs import load_run
 from hilserl.core.io import safe_torch_load
+from hilserl.core.provenance import describe
 
 METRIC_KEYS = {
     "threshold", "corr_episodes", "prior_eval_metric", "prior_success_rate",
@@ -82,6 +85,7 @@ def test_run_smoke_artefacts(smoke_run):
     where = m["provenance"]
     assert where["isa"] == torch.backends.cpu.get_cpu_capability()
     assert where["torch"] == torch.__version__ and where["cpu"]
+    assert f"measured on: {describe(where)}\n" in to_terminal(build_ledger([load_run(out)]))
 
 
 def test_same_seed_identical_metrics(smoke_run, tmp_path, hilserl_cmd):
