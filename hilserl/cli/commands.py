@@ -115,7 +115,8 @@ def cmd_report(ns: argparse.Namespace) -> int:
     srcs = [Path(d) for d in ns.dirs]
     saved = [p for p in srcs if p.suffix == ".json" and not p.is_dir()]
     dirs = [p for p in srcs if p not in saved]
-    missing = [str(d) for d in [*dirs, *saved] if not (d.is_dir() or d in saved and d.is_file())]
+    missing = [str(d) for d in dirs if not d.is_dir()]
+    missing += [str(f) for f in saved if not f.is_file()]
     if missing:
         raise CliError(f"not a directory (or a saved suite.json): {', '.join(missing)}")
     if saved and ns.ablation:
