@@ -6,6 +6,7 @@ the same equivalence with the pure function run uncompiled, and the config check
 
 import copy
 import json
+import os
 import subprocess
 import sys
 
@@ -136,6 +137,23 @@ def test_the_flag_leaves_eager_runs_fingerprints_alone():
         RunConfig(update="compiled", actor_objective="awac").validate()
     with pytest.raises(ValueError, match="--update"):
         RunConfig(update="jit").validate()
+
+
+def test_compiled_without_a_cpp_compiler_is_one_line_before_anything_runs(tmp_path, monkeypatch):
+    from torch._inductor import config as inductor
+
+    nowhere = str(tmp_path / "no-such-g++")
+    monkeypatch.setattr(inductor.cpp, "cxx", (None, nowhere))
+    with pytest.raises(ValueError, match=r"needs a working C\+\+ compiler"):
+        RunConfig(update="compiled").validate()
+    RunConfig(update="eager").validate()  # the eager update needs none
+    env = {**os.environ, "CXX": nowhere, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path / "cache")}
+    cmd = [sys.executable, "-m", "hilserl.cli", "run", "--smoke", "--update", "compiled",
+           "--quiet", "--out", str(tmp_path / "run")]  # fmt: skip
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    assert p.stderr.strip().count("\n") == 0 and "C++ compiler" in p.stderr
+    assert not (tmp_path / "run").exists()  # refused before any work
 
 
 @pytest.mark.slow

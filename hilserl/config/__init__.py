@@ -29,7 +29,13 @@ from hilserl.config.groups import (  # noqa: F401  (the groups, re-exported)
     TaskGroup,
     opt,
 )
-from hilserl.core.checks import check_choices, check_device, check_domains, parse_overrides
+from hilserl.core.checks import (
+    check_choices,
+    check_compiler,
+    check_device,
+    check_domains,
+    parse_overrides,
+)
 from hilserl.core.seeding import (  # noqa: F401  (seed_sets re-exported for callers)
     EVAL_SEED_START,
     check_seed_sets,
@@ -133,6 +139,7 @@ class RunConfig(  # fields in --help order: dataclasses take the last base's fir
         if "hil" not in arms and (self.residual or self.ibrl):
             raise ValueError("--residual and --ibrl change HIL-SERL's arm: add hil to --arms")
         check_device(self.device)
+        check_compiler(self.update, self.device)
         validate(self)
         check_seed_sets(self)
 

@@ -47,6 +47,20 @@ def check_device(device: str) -> None:
             raise ValueError(f"--device {device}: only {torch.cuda.device_count()} CUDA devices")
 
 
+def check_compiler(update: str, device: str) -> None:
+    """``--update compiled`` on a CPU has torch's inductor build C++: a compiler must work (it is
+    found as inductor finds it: ``$CXX``, else g++). Checked before a run spends minutes."""
+    if update != "compiled" or str(device).startswith("cuda"):
+        return
+    from torch._inductor import cpp_builder, exc
+
+    try:
+        cpp_builder.get_cpp_compiler()
+    except (exc.InvalidCxxCompiler, OSError, RuntimeError):
+        raise ValueError("--update compiled needs a working C++ compiler (g++, or the one $CXX "
+                         "names): install one, or use --update eager") from None  # fmt: skip
+
+
 def _in(v, domain) -> bool:
     lo, hi, *kind = domain
     kind = kind[0] if kind else "closed"
