@@ -27,10 +27,12 @@ def push_run(tmp_path_factory):
     from hilserl.api import run
 
     out = tmp_path_factory.mktemp("es") / "seed3"
+    # the eager update: compiling push's preset would cost more than this short run trains
     m = run("pusher_push", out, seed=3, corr_episodes=4, prior_steps=100, hil_steps=800,
             learning_starts=200, eval_interval=400, eval_episodes=2, test_episodes=2,
             arms="hil", interventions=True, intervene_mode="episode", intervene_after=0,
-            intervene_steps=100, intervene_prob=0.6, quiet=True)  # fmt: skip
+            intervene_steps=100, intervene_prob=0.6, quiet=True,
+            update="eager")  # fmt: skip
     return out, m
 
 

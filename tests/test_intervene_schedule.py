@@ -95,11 +95,12 @@ def test_a_run_counts_the_online_episodes_that_reach_the_goal(tmp_path):
     from eval.ablation import _episode_success
     from hilserl.api import run
 
+    # the eager update: compiling push's preset would cost more than this short run trains
     m = run("pusher_push", tmp_path / "r", corr_episodes=4, prior_steps=100, hil_steps=600,
             scratch_steps=600, learning_starts=599, eval_interval=300, eval_episodes=2,
             test_episodes=2, interventions=True, intervene_mode="episode", intervene_after=0,
             intervene_steps=100, intervene_taper=10**6, quiet=True,
-            parallel_arms=False)  # fmt: skip
+            parallel_arms=False, update="eager")  # fmt: skip
     hil, scratch = m["curves"]["hil"], m["curves"]["scratch"]
     assert hil["episodes"] == scratch["episodes"] == [0, 3, 6]
     assert hil["ep_successes"][0] == 0 and hil["ep_successes"][-1] >= 5

@@ -78,7 +78,8 @@ def test_the_config_json_of_the_api_equals_the_clis_on_push(tmp_path):
     api = json.loads((tmp_path / "api" / "config.json").read_text())
     assert cli.pop("out") != api.pop("out")
     assert cli == api
-    assert cli["preset"] == "recommended" and cli["utd"] == 2 and cli["interventions"] is True
+    assert cli["preset"] == "recommended" and cli["utd"] == 10 and cli["interventions"] is True
+    assert cli["update"] == "eager"  # the preset's compiled update gives way under --smoke
 
 
 def test_a_config_file_sets_a_research_variant_and_flags_beside_it_win(tmp_path):

@@ -117,6 +117,31 @@ def test_push_runs_its_recommended_preset_and_given_flags_win():
     assert _parse("run").preset == "reference" and _parse("run").utd == 1
 
 
+def test_the_push_preset_is_ten_critic_steps_on_the_compiled_update_and_gives_way():
+    """Dense push alone: the sparse push and the contact tasks keep UTD 2 (measured there)."""
+    cfg = RunConfig(env_id="pusher_push").resolved()
+    assert (cfg.utd, cfg.update) == (10, "compiled")
+    assert cfg.scratch_config().utd == 10  # scratch shares the critic's update budget
+    for other in ("pusher_push_sparse", "pusher_dial", "pusher_slot", "pusher_track"):
+        c = RunConfig(env_id=other).resolved()
+        assert (c.utd, c.update) == (2, "eager"), other
+    # the compiled update gives way, and only a preset's: under --smoke, and to flags it lacks
+    assert RunConfig(env_id="pusher_push", smoke=True).resolved().update == "eager"
+    for flags in ({"residual": True}, {"ibrl": True}, {"chunk": 5}, {"activation": "tanh"},
+                  {"actor_objective": "awac"}, {"precision": "bf16"}):  # fmt: skip
+        c = RunConfig(env_id="pusher_push", **flags).resolved()
+        assert (c.utd, c.update) == (10, "eager"), flags
+        c.validate()
+    assert RunConfig(env_id="pusher_push", smoke=True, update="compiled").resolved().update == (
+        "compiled"
+    )
+    with pytest.raises(ValueError, match="--update eager"):  # given, it is checked, not changed
+        RunConfig(env_id="pusher_push", residual=True, update="compiled").validate()
+    # the UTD-2 setting the docs' earlier push figures were measured with, flag for flag
+    old = RunConfig(env_id="pusher_push", utd=2, update="eager").resolved()
+    assert (old.utd, old.update, old.gamma, old.symmetric) == (2, "eager", 0.97, True)
+
+
 def test_the_preset_flags_reproduce_the_preset():
     """The docs' `hilserl run --env push ...flags` line gives the preset exactly."""
     from hilserl.config.presets import preset_flags
@@ -245,9 +270,10 @@ def test_save_at_keeps_what_a_run_of_that_budget_ends_with(tmp_path):
     best actors of a 200-step run (nothing in training depends on the total budget)."""
     from hilserl.api import run
 
+    # the eager update: compiling push's preset would cost more than this short run trains
     kw = dict(corr_episodes=4, prior_steps=200, eval_interval=100, eval_episodes=5,
               learning_starts=50, batch_size=64, quiet=True, parallel_arms=False,
-              test_episodes=5)  # fmt: skip
+              test_episodes=5, update="eager")  # fmt: skip
     run("pusher_push", tmp_path / "long", hil_steps=400, scratch_steps=400, save_at=[200], **kw)
     run("pusher_push", tmp_path / "short", hil_steps=200, scratch_steps=200, **kw)
     for arm in ("hil", "scratch"):

@@ -123,6 +123,12 @@ class OnlineGroup:
     utd: int | None = ref(
         1, "critic gradient steps per env step (update-to-data ratio)", domain=(1, 64)
     )
+    update: Literal["eager", "compiled"] | None = ref(
+        "eager", "SAC's update: eager (the reference) or compiled (one fused torch.compile'd "
+        "function, the same update to float32 rounding, compiled once a process; sac and "
+        "sac_bc, fp32, relu). A preset's compiled gives way to eager under --smoke and for "
+        "flags it lacks (--residual, --ibrl, --chunk, awac, bf16, other activations)",
+    )  # fmt: skip
     symmetric: bool | None = ref(
         False, "RLPD symmetric sampling: each batch half corrections, half online"
     )
@@ -263,7 +269,7 @@ class EvalGroup:
 
 @dataclass
 class SystemGroup:
-    """system: where and how it runs (changes no number, but --torch-threads)"""
+    """system: where and how it runs (changes no number, but --torch-threads and --precision)"""
 
     out: str = opt("", "run directory (default runs/seed<SEED>)", sweep=False)
     device: str = opt("cpu", "torch device: cpu, cuda or cuda:N")
@@ -271,12 +277,6 @@ class SystemGroup:
         "fp32",
         "learners' matmul precision: fp32, bf16 (bfloat16 matmuls under autocast; float32 "
         "weights, optimiser, losses) or auto (bf16 where the hardware has it natively)",
-    )
-    update: Literal["eager", "compiled"] = opt(
-        "eager",
-        "SAC's update: eager (the reference) or compiled (one fused torch.compile'd function, "
-        "the same update to float32 rounding; compiled once a process; sac and sac_bc, fp32, "
-        "relu)",
     )
     torch_threads: int = opt(
         1, "torch intra-op threads (1 per worker; results depend on it)", domain=(1, 256)

@@ -65,9 +65,14 @@ def apply_preset(c: RunConfig, spec) -> RunConfig:
     if preset not in PRESETS:
         raise ValueError(f"--preset must be one of {', '.join(PRESETS)}, got {preset!r}")
     c.preset = preset
+    update_given = c.update is not None
     for name, v in preset_values(spec, preset).items():
         if getattr(c, name) is None:
             setattr(c, name, v)
+    if not update_given and c.update == "compiled" and (c.smoke or not compiles(c)):
+        # a preset's compiled update is a speed-up: it gives way where compiling costs more than
+        # a smoke run trains, or to flags it lacks (the same update, to float32 rounding)
+        c.update = "eager"
     for name in TASK_DEFAULTS:
         if getattr(c, name) is None:
             setattr(c, name, getattr(spec.budgets, name))
@@ -87,6 +92,13 @@ def apply_preset(c: RunConfig, spec) -> RunConfig:
     if not c.out:
         c.out = f"runs/seed{c.seed}" + ("-smoke" if c.smoke else "")
     return c
+
+
+def compiles(c: RunConfig) -> bool:
+    """Whether the compiled update does what ``c`` asks: plain one-step SAC or SAC+BC, relu,
+    float32 (no residual, IBRL or chunks)."""
+    return (c.actor_objective != "awac" and c.activation == "relu" and c.precision != "bf16"
+            and not (c.residual or c.ibrl) and c.chunk == 1)  # fmt: skip
 
 
 def validate(c: RunConfig) -> None:

@@ -196,11 +196,15 @@ class PusherPushEnv(ContactEnv):
 # calibration alone: random 0.13 m, the clone of 60 expert episodes 0.08-0.095 m (it does not
 # clear it), the expert 0.002 m.
 THRESHOLD = 0.05
-# the push preset: what a plain `hilserl run --env pusher_push` runs (the contact tasks share it)
+# the contact preset: the sparse push and the contact tasks run it (measured there at UTD 2)
 RECOMMENDED = {
     "utd": 2, "actor_objective": "sac_bc", "gamma": 0.97, "symmetric": True, "layer_norm": True,
     "interventions": True,
 }  # fmt: skip
+# the dense push's preset, what a plain `hilserl run --env pusher_push` runs: ten critic steps
+# per sample on the compiled update, which beat UTD 2 on training seeds 0-4 and held on seeds
+# 5-9 (docs/studies/push.md, "Ten critic updates per sample")
+PUSH_RECOMMENDED = {**RECOMMENDED, "utd": 10, "update": "compiled"}
 # 20,000 online samples per arm. Validation: 50 episodes per evaluation, the checkpoint chosen by
 # success (the metric breaking ties); test: 100 episodes per reported rate, so a 95 % interval on
 # one seed's success is about +-0.1 (30 episodes gave +-0.17). The contact tasks share them.
@@ -221,7 +225,7 @@ _PUSH = {
     # `benchmarks/push_calibration.py`; `hilserl tasks --measure N` re-measures (tested)
     "calibration": {"random_final": 0.1298, "expert_final": 0.0021, "bc60_success": 0.31},
     # measured on seeds 0-2 (docs/studies/push.md); a plain `hilserl run --env` runs it
-    "recommended": RECOMMENDED,
+    "recommended": RECOMMENDED,  # the dense push's own is PUSH_RECOMMENDED (SPEC below)
     "default_preset": "recommended",
     "rewards": {
         "dense": {"reward_type": "dense", "terminate_on_success": False},
@@ -235,7 +239,7 @@ SPEC = TaskSpec(
     kwargs={"reward_type": "dense"},
     description="push a puck onto a goal; dense reward (Gymnasium Pusher's terms)",
     tags=("medium", "dense", "contact"),
-    **_PUSH,
+    **{**_PUSH, "recommended": PUSH_RECOMMENDED},
 )
 # HIL-SERL's setting: reward 1 on success, the episode ends there (as gym-hil's sim tasks)
 SPARSE_SPEC = TaskSpec(
