@@ -4,8 +4,9 @@
     .venv/bin/python benchmarks/ablation.py --env pusher_push [--seeds 0] [--only rec no_iv ...]
 
 On reach the variants add one stabilizer to the reference setting; on push (``PUSH_VARIANTS``)
-each takes one away from, or changes one thing in, the task's recommended preset (leave-one-out),
-the preset applied first as ``hilserl run --env`` does.
+each takes one away from, or changes one thing in, the contact preset (leave-one-out: UTD 2 on
+the eager update, ``PUSH_BASE``; the dense push's own preset is UTD 10), the preset applied first
+as ``hilserl run --env`` does.
 
 Every variant is plain ``hilserl run`` flags, run HIL-SERL-only (``--arms hil``: the comparison
 here is the online policy against the prior alone) into ``runs/ablation/<variant>/seed<S>``,
@@ -65,6 +66,9 @@ PUSH_VARIANTS = {
     "awac_loglik": ["--awac-loss", "loglik"],
 }
 VARIANT_SETS = {"pusher_push": PUSH_VARIANTS, "pusher_push_sparse": PUSH_VARIANTS}
+# every push variant starts from the contact preset (UTD 2, the eager update), which the push
+# pages' leave-one-out was measured from; the dense push's own preset is UTD 10 (compiled)
+PUSH_BASE = ["--utd", "2", "--update", "eager"]
 
 
 def variant_config(flags: list[str], env: str = "") -> RunConfig:
@@ -92,7 +96,8 @@ def main(argv=None) -> int:
     out = Path(args.out or ("runs/ablation" if task == "pusher_reach" else f"runs/ablation_{task}"))
     jobs = []
     for name in names:
-        for cfg in plan(variant_config(variants[name], args.env), args.seeds, out / name):
+        flags = [*(PUSH_BASE if variants is PUSH_VARIANTS else []), *variants[name]]
+        for cfg in plan(variant_config(flags, args.env), args.seeds, out / name):
             prepared = _prepare(cfg)
             if prepared is not None:
                 jobs.append((cfg, prepared))
