@@ -139,9 +139,9 @@ class RunConfig(  # fields in --help order: dataclasses take the last base's fir
         if "hil" not in arms and (self.residual or self.ibrl):
             raise ValueError("--residual and --ibrl change HIL-SERL's arm: add hil to --arms")
         check_device(self.device)
-        check_compiler(self.update, self.device)
         validate(self)
         check_seed_sets(self)
+        check_compiler(self.update, self.device)  # last: it imports torch's inductor
 
 
 def fields() -> tuple[dataclasses.Field, ...]:
