@@ -89,8 +89,8 @@ def measured_on(runs: list[dict]) -> str | None:
     None when none recorded one."""
     from hilserl.core.provenance import describe
 
-    seen = sorted({d for r in runs if (d := describe(r.get("provenance")))})
-    unknown = sum(describe(r.get("provenance")) is None for r in runs)
+    lines = [describe(r.get("provenance")) for r in runs]
+    seen, unknown = sorted({d for d in lines if d}), lines.count(None)
     if seen and unknown:
         seen.append(f"{unknown} run{'s' * (unknown != 1)} that recorded none")
     return "; ".join(seen) or None

@@ -120,7 +120,6 @@ def validate(c: RunConfig) -> None:
         raise ValueError("--classifier-extra needs --reward classifier")
     if any(not 1 <= n <= MAX_STEPS for n in c.save_at):
         raise ValueError(f"--save-at steps must be in [1, {MAX_STEPS}], got {c.save_at}")
-    fused = c.actor_objective != "awac" and c.activation == "relu" and c.precision != "bf16"
     if c.update == "compiled" and (c.residual or c.ibrl):
         raise ValueError("--residual and --ibrl need --update eager (compiled is plain SAC's)")
     if c.residual and c.ibrl:
@@ -129,7 +128,7 @@ def validate(c: RunConfig) -> None:
         raise ValueError(f"--chunk {c.chunk} backs up {c.chunk} steps: leave --n-step at 1")
     if c.chunk > 1 and c.update == "compiled":
         raise ValueError("--chunk needs --update eager (compiled is one-step SAC's)")
-    if c.update == "compiled" and not fused:
+    if c.update == "compiled" and not compiles(c):  # what is left: objective, activation, bf16
         raise ValueError("--update compiled needs --actor-objective sac or sac_bc, --activation "
                          "relu and --precision fp32; use --update eager")  # fmt: skip
     if c.scratch_set:
