@@ -1,7 +1,7 @@
 """Budget curves: each arm's success at each online budget, from one long run per seed.
 
     .venv/bin/python benchmarks/budget_curves.py runs/budget_push [--episodes 100] [--target 0.9]
-        [--figure docs/budget_push.png] [--json FILE]
+        [--figure docs/budget_push.png] [--json FILE] [--against runs/other_setting]
 
 A run made with ``--save-at 10000 20000 40000 ...`` keeps each arm's actor at those steps
 (``budget/<arm>_step<N>_final.pt``: exactly what a run of that budget ends with, since nothing
@@ -11,7 +11,12 @@ and budget, the success pooled over seeds (Wilson 95 %), the IQM over seeds (str
 bootstrap 95 %), each seed's rate, the expert steps behind it (demonstrations plus the
 interventions taken up to that budget), and per seed the samples to ``--target`` success
 ("not reached" where no saved budget reaches it). Grades are cached beside each actor
-(``*.grade.json``); runs still in progress contribute the budgets they have saved.
+(``*.grade.json``); runs still in progress contribute the budgets they have saved. A finished
+run's final actor (``<arm>_final_actor.pt``) is one more budget, its own, so plain runs count.
+
+``--against`` grades a second folder the same way and prints, per arm and budget both have, the
+difference in success: pooled (Newcombe 95 %) and the mean per-seed difference over the seeds
+both ran (bootstrap 95 %), ranked as ``hilserl report --ablation`` ranks variants.
 """
 
 from __future__ import annotations
@@ -24,7 +29,8 @@ from pathlib import Path
 
 import torch
 
-from eval.stats import stratified_bootstrap, wilson_interval
+from eval.ablation import ranked
+from eval.stats import newcombe_diff_interval, stratified_bootstrap, wilson_interval
 from hilserl import tasks
 from hilserl.core.evaluate import Evaluator
 from hilserl.core.io import atomic_write_json, read_json
@@ -58,20 +64,35 @@ def _interventions_at(run: Path, step: int) -> int:
     return int(at.get(step, 0))
 
 
+def _actors(run: Path, cfg: dict) -> list[tuple[str, int, Path]]:
+    """(arm, online step, actor file): the saved budgets, and a finished run's final actors."""
+    out = [(m["arm"], int(m["step"]), p) for p in sorted((run / "budget").glob("*_final.pt"))
+           if (m := NAME.match(p.name))]  # fmt: skip
+    if (run / "metrics.json").is_file():
+        for arm in ("hil", "scratch"):
+            if (run / f"{arm}_final_actor.pt").is_file():
+                out.append((arm, int(cfg[f"{arm}_steps"]), run / f"{arm}_final_actor.pt"))
+    return out
+
+
 def collect(root: Path, episodes: int) -> dict:
-    """{arm: {budget: {seed: grade}}} over every seed run under ``root``."""
+    """{arm: {budget: {seed: grade}}} over every seed run under ``root`` (``root`` itself, or
+    the runs one or two levels down; ``*`` follows symlinked runs, where ``**`` would not)."""
     out: dict = {}
-    runs = sorted(p.parent.parent for p in root.glob("**/budget/*_final.pt"))
+    found = [root, *root.glob("*"), *root.glob("*/*")]
+    runs = [p for p in found if (p / "config.json").is_file() and (p / "prior_actor.pt").is_file()]
     for run in sorted(set(runs)):
         cfg = read_json(run / "config.json")
+        actors = _actors(run, cfg)
+        if not actors:
+            continue
         spec = tasks.get(cfg["env_id"])
         seeds = range(TEST_SEED_START, TEST_SEED_START + episodes)
         ev = Evaluator(spec, seeds, cfg.get("success_radius"))
         corr = int(torch.load(run / "corrections.pt", weights_only=False)["obs"].shape[0])
         prior = _grade(run / "prior_actor.pt", spec, ev, episodes)
         out.setdefault("prior", {}).setdefault(0, {})[cfg["seed"]] = prior | {"expert": corr}
-        for path in sorted((run / "budget").glob("*_final.pt")):
-            arm, step = NAME.match(path.name)["arm"], int(NAME.match(path.name)["step"])
+        for arm, step, path in actors:
             g = _grade(path, spec, ev, episodes)
             live = _interventions_at(run, step) if arm == "hil" else 0
             g["expert"] = 0 if arm == "scratch" else corr + live
@@ -120,6 +141,30 @@ def table(res: dict, target: float) -> tuple[str, dict]:
     return "\n".join(lines), summary
 
 
+def against(res: dict, other: dict) -> str:
+    """``res`` - ``other`` per arm and budget both have: pooled and per-seed, with the verdict."""
+    lines = ["arm       budget  seeds  success - other, pooled [Newcombe 95%]  per seed "
+             "[bootstrap 95%]  verdict"]  # fmt: skip
+    for arm in res:
+        for step in sorted(set(res[arm]) & set(other.get(arm, {}))):
+            a, b = res[arm][step], other[arm][step]
+            ka, na = sum(x["successes"] for x in a.values()), sum(x["episodes"] for x in a.values())
+            kb, nb = sum(x["successes"] for x in b.values()), sum(x["episodes"] for x in b.values())
+            lo, hi = newcombe_diff_interval(ka, na, kb, nb)
+            common = sorted(set(a) & set(b))
+            d = [a[s]["successes"] / a[s]["episodes"] - b[s]["successes"] / b[s]["episodes"]
+                 for s in common]  # fmt: skip
+            per, verdict = "-", "not ranked (under two common seeds)"
+            if len(d) > 1:
+                m, plo, phi = stratified_bootstrap({"seeds": d}, lambda x: float(x.mean()))
+                per, verdict = f"{m:+.2f} [{plo:+.2f}, {phi:+.2f}]", ranked((lo, hi), (plo, phi))
+            verdict = verdict.replace("no difference", "no measurable difference")
+            lines.append(f"{arm:<9} {step:>6,}  {len(common):>5}  {ka / na - kb / nb:+.2f} "
+                         f"[{lo:+.2f}, {hi:+.2f}] ({ka}/{na} against {kb}/{nb})  {per}  "
+                         f"{verdict}")  # fmt: skip
+    return "\n".join(lines)
+
+
 def figure(summary: dict, path: Path, extra: dict | None = None) -> None:
     """Success against expert steps for every arm, one point per budget (the human-effort axis)."""
     import matplotlib
@@ -150,6 +195,15 @@ def figure(summary: dict, path: Path, extra: dict | None = None) -> None:
     fig.savefig(path, dpi=120)
 
 
+def _only(res: dict, seeds: list[int] | None) -> dict:
+    """``res`` restricted to the seed runs in ``seeds`` (all when None)."""
+    if seeds is None:
+        return res
+    res = {arm: {b: {s: g for s, g in by.items() if s in seeds} for b, by in r.items()}
+           for arm, r in res.items()}  # fmt: skip
+    return {arm: {b: by for b, by in r.items() if by} for arm, r in res.items()}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("root", help="a sweep folder of runs made with --save-at")
@@ -159,18 +213,18 @@ def main(argv=None) -> int:
     p.add_argument("--json", default="", help="write the table's figures here")
     p.add_argument("--seeds", type=int, nargs="*", default=None, help="only these seed runs")
     p.add_argument("--imitation", default="", help="imitation.py --json output: drawn as points")
+    p.add_argument("--against", default="", help="a second folder: the differences from it")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
-    res = collect(Path(a.root), a.episodes)
-    if a.seeds is not None:
-        res = {arm: {b: {s: g for s, g in by.items() if s in a.seeds} for b, by in r.items()}
-               for arm, r in res.items()}  # fmt: skip
-        res = {arm: {b: by for b, by in r.items() if by} for arm, r in res.items()}
+    res = _only(collect(Path(a.root), a.episodes), a.seeds)
     if not res:
-        print(f"no budget/*_final.pt under {a.root} (runs made with --save-at?)", file=sys.stderr)
+        print(f"no finished run or budget/*_final.pt under {a.root}", file=sys.stderr)
         return 2
     text, summary = table(res, a.target)
     print(text)
+    if a.against:
+        other = _only(collect(Path(a.against), a.episodes), a.seeds)
+        print(f"\n{a.root} against {a.against}:\n" + against(res, other))
     if a.figure:
         extra = read_json(a.imitation) if a.imitation else {}
         figure(summary, Path(a.figure), extra)

@@ -181,6 +181,13 @@ def to_text(rows: list[dict], markdown: bool = False) -> str:
     return text
 
 
+def ranked(pooled: tuple[float, float], paired: tuple[float, float]) -> str:
+    """``beats`` / ``loses`` where the pooled and the per-seed intervals of a difference both
+    exclude zero on the same side, else ``no difference``."""
+    lo, hi = min(pooled[0], paired[0]), max(pooled[1], paired[1])
+    return "beats" if lo > 0 else "loses" if hi < 0 else "no difference"
+
+
 def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dict]:
     """Each variant's final online success against the first variant's (the baseline), two ways:
     the pooled counts' difference (Newcombe; every test episode one draw, so it ignores how much
@@ -202,9 +209,7 @@ def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dic
         few = "one seed" if len(d) == 1 else "no common seed"
         verdict = "-" if r is base else f"not ranked ({few})"
         if r is not base and paired is not None:
-            lo = min(pooled[0], paired[1])
-            hi = max(pooled[1], paired[2])
-            verdict = "beats" if lo > 0 else "loses" if hi < 0 else "no difference"
+            verdict = ranked(pooled, paired[1:])
         scores = list(r["seed_final"].values())
         out.append({
             "variant": r["variant"], "seeds": common, "pooled_diff": pooled,

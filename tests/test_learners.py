@@ -2,6 +2,7 @@
 
 import copy
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -371,3 +372,14 @@ def test_precision_auto_follows_the_hardware(monkeypatch):
     monkeypatch.setattr(system, "bf16_native", lambda device="cpu": True)
     assert system.resolve_precision("auto") == "bf16"
     assert system.resolve_precision("fp32") == "fp32" and system.resolve_precision("bf16") == "bf16"
+
+
+@pytest.mark.skipif(not Path("/proc/cpuinfo").exists(), reason="reads the CPU's flags from Linux")
+def test_bf16_native_reads_the_cpu_flags():
+    from hilserl.core.system import bf16_native
+
+    flags = set()
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("flags"):
+            flags |= set(line.split(":", 1)[1].split())
+    assert bf16_native("cpu") == bool(flags & {"avx512_bf16", "amx_tile"})

@@ -103,9 +103,8 @@ def bf16_native(device: str = "cpu") -> bool:
 
     if str(device).startswith("cuda"):
         return bool(torch.cuda.is_available() and torch.cuda.is_bf16_supported())
-    cpu = getattr(torch._C, "_cpu", None)
-    checks = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")
-    return any(bool(getattr(cpu, c, lambda: False)()) for c in checks)
+    checks = ("_is_amx_tile_supported", "_is_avx512_bf16_supported")  # torch.cpu's, not torch._C
+    return any(bool(getattr(torch.cpu, c, lambda: False)()) for c in checks)
 
 
 def resolve_precision(precision: str, device: str = "cpu") -> str:
