@@ -66,9 +66,9 @@ PUSH_VARIANTS = {
     "awac_loglik": ["--awac-loss", "loglik"],
 }
 VARIANT_SETS = {"pusher_push": PUSH_VARIANTS, "pusher_push_sparse": PUSH_VARIANTS}
-# every push variant starts from the contact preset (UTD 2, the eager update), which the push
-# pages' leave-one-out was measured from; the dense push's own preset is UTD 10 (compiled)
-PUSH_BASE = ["--utd", "2", "--update", "eager"]
+# every push variant starts from the contact preset (UTD 2, the eager update, float32), which
+# the push pages' leave-one-out was measured from; the dense push's own preset is UTD 10
+PUSH_BASE = ["--utd", "2", "--update", "eager", "--precision", "fp32"]
 
 
 def variant_config(flags: list[str], env: str = "") -> RunConfig:

@@ -26,3 +26,18 @@ def pytest_collection_modifyitems(config, items):
 def hilserl_cmd():
     """The CLI as a subprocess, exactly as a user runs it."""
     return [sys.executable, "-m", "hilserl.cli"]
+
+
+@pytest.fixture(scope="session")
+def load_benchmark():
+    """``load_benchmark("imitation")``: ``benchmarks/imitation.py`` as a module (benchmarks are
+    scripts, not a package)."""
+    import importlib.util
+
+    def load(name: str):
+        spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        return mod
+
+    return load

@@ -1,22 +1,14 @@
 """``benchmarks/budget_curves.py``: saved budgets and a finished run's own end as budget points,
 symlinked runs, and ``--against``'s differences with their verdicts."""
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 @pytest.fixture(scope="module")
-def bench():
-    path = ROOT / "benchmarks" / "budget_curves.py"
-    spec = importlib.util.spec_from_file_location("budget_curves", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def bench(load_benchmark):
+    return load_benchmark("budget_curves")
 
 
 @pytest.fixture(scope="module")

@@ -2,22 +2,13 @@
 a finished run's replay, agree with the run's own count; a replay that does not reproduce is
 refused."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 @pytest.fixture(scope="module")
-def bench():
-    path = ROOT / "benchmarks" / "episode_success.py"
-    spec = importlib.util.spec_from_file_location("episode_success", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def bench(load_benchmark):
+    return load_benchmark("episode_success")
 
 
 @pytest.fixture(scope="module")

@@ -1,9 +1,6 @@
 """``benchmarks/imitation.py --env``: the demonstrations-only imitation rows (plain and chunked
 BC), their comparison line, and its refusals."""
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 import torch
 
@@ -11,15 +8,10 @@ from hilserl import tasks
 from hilserl.experiment.build import Dims
 from hilserl.learners.nstep import episodes_to_windows
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 @pytest.fixture(scope="module")
-def bench():
-    spec = importlib.util.spec_from_file_location("imitation", ROOT / "benchmarks" / "imitation.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+def bench(load_benchmark):
+    return load_benchmark("imitation")
 
 
 def test_chunked_bc_fits_each_steps_next_chunk(bench):

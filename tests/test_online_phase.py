@@ -10,6 +10,7 @@ import torch
 from hilserl import cli, tasks
 from hilserl.config import SCRATCH_FIELDS, RunConfig
 from hilserl.core.checks import parse_overrides
+from hilserl.core.system import resolve_precision
 from hilserl.experiment.build import awac_config
 from hilserl.learners.awac import AWACConfig, awac_actor_loss, log_likelihood, train_prior
 from hilserl.learners.nets import Actor, EnsembleCritic
@@ -101,7 +102,9 @@ def test_push_runs_its_recommended_preset_and_given_flags_win():
     assert spec.default_preset == "recommended" and spec.recommended
     cfg = _parse("run", "--env", "hilserl/PusherPush-v0")
     assert cfg.preset == "recommended"
-    for f, v in spec.recommended.items():
+    for f, v in spec.recommended.items():  # --update auto: compiled, or eager where it is bf16
+        if f == "update":
+            v = "eager" if resolve_precision("auto") == "bf16" else "compiled"
         assert getattr(cfg, f) == v, f
     # the same through the Python API: a plain RunConfig resolves to the same run
     api = RunConfig(env_id="hilserl/PusherPush-v0").resolved()
@@ -117,14 +120,37 @@ def test_push_runs_its_recommended_preset_and_given_flags_win():
     assert _parse("run").preset == "reference" and _parse("run").utd == 1
 
 
-def test_the_push_preset_is_ten_critic_steps_on_the_compiled_update_and_gives_way():
+@pytest.fixture
+def fp32_cpu(monkeypatch):
+    """A CPU without native bf16, where the preset's ``--precision auto`` is float32."""
+    from hilserl.core import system
+
+    monkeypatch.setattr(system, "bf16_native", lambda device="cpu": False)
+
+
+def test_the_push_preset_is_bf16_eager_where_bf16_is_native(monkeypatch):
+    from hilserl.core import system
+
+    monkeypatch.setattr(system, "bf16_native", lambda device="cpu": True)
+    cfg = RunConfig(env_id="pusher_push").resolved()
+    assert (cfg.utd, cfg.precision, cfg.update) == (10, "auto", "eager")
+    cfg.validate()
+    assert RunConfig(env_id="pusher_push", precision="fp32").resolved().update == "compiled"
+    with pytest.raises(ValueError, match="auto is bf16 on this hardware"):  # given: checked
+        RunConfig(env_id="pusher_push", update="compiled").resolved().validate()
+    assert RunConfig(env_id="pusher_push", update="auto").resolved().update == "eager"
+    monkeypatch.setattr(system, "bf16_native", lambda device="cpu": False)
+    assert RunConfig(env_id="pusher_push").resolved().update == "compiled"
+
+
+def test_the_push_preset_is_ten_critic_steps_on_the_compiled_update_and_gives_way(fp32_cpu):
     """Dense push alone: the sparse push and the contact tasks keep UTD 2 (measured there)."""
     cfg = RunConfig(env_id="pusher_push").resolved()
-    assert (cfg.utd, cfg.update) == (10, "compiled")
+    assert (cfg.utd, cfg.update, cfg.precision) == (10, "compiled", "auto")
     assert cfg.scratch_config().utd == 10  # scratch shares the critic's update budget
     for other in ("pusher_push_sparse", "pusher_dial", "pusher_slot", "pusher_track"):
         c = RunConfig(env_id=other).resolved()
-        assert (c.utd, c.update) == (2, "eager"), other
+        assert (c.utd, c.update, c.precision) == (2, "eager", "fp32"), other
     # the compiled update gives way, and only a preset's: under --smoke, and to flags it lacks
     assert RunConfig(env_id="pusher_push", smoke=True).resolved().update == "eager"
     for flags in ({"residual": True}, {"ibrl": True}, {"chunk": 5}, {"activation": "tanh"},

@@ -123,11 +123,12 @@ class OnlineGroup:
     utd: int | None = ref(
         1, "critic gradient steps per env step (update-to-data ratio)", domain=(1, 64)
     )
-    update: Literal["eager", "compiled"] | None = ref(
-        "eager", "SAC's update: eager (the reference) or compiled (one fused torch.compile'd "
+    update: Literal["eager", "compiled", "auto"] | None = ref(
+        "eager", "SAC's update: eager (the reference), compiled (one fused torch.compile'd "
         "function, the same update to float32 rounding, compiled once a process; sac and "
-        "sac_bc, fp32, relu). A preset's compiled gives way to eager under --smoke and for "
-        "flags it lacks (--residual, --ibrl, --chunk, awac, bf16, other activations)",
+        "sac_bc, fp32, relu) or auto (compiled where it does what the run asks, else eager). "
+        "auto and a preset's compiled give way to eager under --smoke and for flags the "
+        "compiled update lacks (--residual, --ibrl, --chunk, awac, bf16, other activations)",
     )  # fmt: skip
     symmetric: bool | None = ref(
         False, "RLPD symmetric sampling: each batch half corrections, half online"
@@ -273,10 +274,12 @@ class SystemGroup:
 
     out: str = opt("", "run directory (default runs/seed<SEED>)", sweep=False)
     device: str = opt("cpu", "torch device: cpu, cuda or cuda:N")
-    precision: Literal["fp32", "bf16", "auto"] = opt(
+    precision: Literal["fp32", "bf16", "auto"] | None = ref(
         "fp32",
         "learners' matmul precision: fp32, bf16 (bfloat16 matmuls under autocast; float32 "
-        "weights, optimiser, losses) or auto (bf16 where the hardware has it natively)",
+        "weights, optimiser, losses) or auto (bf16 where the hardware has it natively: AMX or "
+        "AVX-512 BF16, a bf16 GPU; else fp32). A preset's compiled update gives way to eager "
+        "where it resolves to bf16",
     )
     torch_threads: int = opt(
         1, "torch intra-op threads (1 per worker; results depend on it)", domain=(1, 256)

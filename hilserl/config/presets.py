@@ -12,6 +12,7 @@ from typing import Any
 
 from hilserl.config import MAX_STEPS, PRESETS, RunConfig, fields
 from hilserl.core.checks import check_domains
+from hilserl.core.system import resolve_precision
 
 # fields that default to None and are filled from the task's spec (its Budgets)
 TASK_DEFAULTS = (
@@ -69,10 +70,10 @@ def apply_preset(c: RunConfig, spec) -> RunConfig:
     for name, v in preset_values(spec, preset).items():
         if getattr(c, name) is None:
             setattr(c, name, v)
-    if not update_given and c.update == "compiled" and (c.smoke or not compiles(c)):
-        # a preset's compiled update is a speed-up: it gives way where compiling costs more than
-        # a smoke run trains, or to flags it lacks (the same update, to float32 rounding)
-        c.update = "eager"
+    if c.update == "auto" or (not update_given and c.update == "compiled"):
+        # the compiled update is a speed-up: it gives way where compiling costs more than a
+        # smoke run trains, or to what it lacks (the same update, to float32 rounding)
+        c.update = "compiled" if not c.smoke and compiles(c) else "eager"
     for name in TASK_DEFAULTS:
         if getattr(c, name) is None:
             setattr(c, name, getattr(spec.budgets, name))
@@ -97,7 +98,8 @@ def apply_preset(c: RunConfig, spec) -> RunConfig:
 def compiles(c: RunConfig) -> bool:
     """Whether the compiled update does what ``c`` asks: plain one-step SAC or SAC+BC, relu,
     float32 (no residual, IBRL or chunks)."""
-    return (c.actor_objective != "awac" and c.activation == "relu" and c.precision != "bf16"
+    fp32 = resolve_precision(c.precision or "fp32", c.device) == "fp32"  # auto: as it resolves
+    return (c.actor_objective != "awac" and c.activation == "relu" and fp32
             and not (c.residual or c.ibrl) and c.chunk == 1)  # fmt: skip
 
 
@@ -129,8 +131,9 @@ def validate(c: RunConfig) -> None:
     if c.chunk > 1 and c.update == "compiled":
         raise ValueError("--chunk needs --update eager (compiled is one-step SAC's)")
     if c.update == "compiled" and not compiles(c):  # what is left: objective, activation, bf16
+        auto = " (auto is bf16 on this hardware)" if c.precision == "auto" else ""
         raise ValueError("--update compiled needs --actor-objective sac or sac_bc, --activation "
-                         "relu and --precision fp32; use --update eager")  # fmt: skip
+                         f"relu and --precision fp32{auto}; use --update eager")  # fmt: skip
     if c.scratch_set:
         sc = c.scratch_config()
         if sc.target_subset is not None and not 1 <= sc.target_subset <= sc.n_critics:

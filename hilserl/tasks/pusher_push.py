@@ -202,9 +202,10 @@ RECOMMENDED = {
     "interventions": True,
 }  # fmt: skip
 # the dense push's preset, what a plain `hilserl run --env pusher_push` runs: ten critic steps
-# per sample on the compiled update, which beat UTD 2 on training seeds 0-4 and held on seeds
-# 5-9 (docs/studies/push.md, "Ten critic updates per sample")
-PUSH_RECOMMENDED = {**RECOMMENDED, "utd": 10, "update": "compiled"}
+# per sample (beat UTD 2 on training seeds 0-4, held on seeds 5-9), in bf16 on the eager update
+# where the CPU has bf16 natively, else in float32 on the compiled update (docs/studies/push.md,
+# "The push preset")
+PUSH_RECOMMENDED = {**RECOMMENDED, "utd": 10, "update": "auto", "precision": "auto"}
 # 20,000 online samples per arm. Validation: 50 episodes per evaluation, the checkpoint chosen by
 # success (the metric breaking ties); test: 100 episodes per reported rate, so a 95 % interval on
 # one seed's success is about +-0.1 (30 episodes gave +-0.17). The contact tasks share them.
