@@ -243,6 +243,26 @@ def test_config_rejects_overlapping_eval_and_training_seeds():
     RunConfig(seed=5, eval_seed_start=7_000_000).validate()
 
 
+def test_stop_pool_leaves_no_manager_thread_for_the_exit_hook():
+    """A pool stopped mid-job must not leave its manager thread running: at exit Python <= 3.11
+    writes to that thread's wakeup pipe while the thread closes it, and the race prints a
+    traceback ("OSError: [Errno 9] Bad file descriptor") under a run's one-line message. The
+    manager outlived the old stop_pool about two times in five; three pools make it show."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    from hilserl.core.system import stop_pool, worker_init
+
+    for _ in range(3):
+        pool = ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("spawn"),
+                                   initializer=worker_init, initargs=(os.getpid(),))  # fmt: skip
+        pool.submit(time.sleep, 60)
+        time.sleep(0.3)
+        manager = pool._executor_manager_thread
+        stop_pool(pool, grace_s=10)
+        assert not manager.is_alive()
+
+
 # ---- kill mid-way, then resume ---------------------------------------------------------------
 def test_sigterm_keeps_finished_artefacts_and_resume_matches_uninterrupted(tmp_path, hilserl_cmd):
     ref, cut = tmp_path / "ref", tmp_path / "cut"

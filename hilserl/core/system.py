@@ -79,6 +79,10 @@ def stop_pool(pool, grace_s: float = 30.0) -> None:
     import time
 
     procs = list((getattr(pool, "_processes", None) or {}).values())
+    # shutdown(wait=False) forgets the pool's manager thread; it is joined here instead. Left
+    # running, it closes its wakeup pipe while the interpreter's exit hook writes to it (a
+    # race in Python <= 3.11: "Exception ignored ... OSError: [Errno 9] Bad file descriptor")
+    manager = getattr(pool, "_executor_manager_thread", None)
     for proc in procs:
         with contextlib.suppress(ProcessLookupError):
             os.kill(proc.pid, signal.SIGTERM)
@@ -91,6 +95,8 @@ def stop_pool(pool, grace_s: float = 30.0) -> None:
             proc.kill()
             proc.join(5)
     pool.shutdown(wait=True, cancel_futures=True)
+    if manager is not None:
+        manager.join(max(5.0, deadline - time.monotonic()))
 
 
 PRECISIONS = ("fp32", "bf16", "auto")
