@@ -54,5 +54,5 @@ def require_gl() -> None:
 from hilserl import tasks  # noqa: E402  (collects and registers the suite)
 from hilserl.tasks import Budgets, TaskSpec  # noqa: E402
 
-__version__ = "0.5.0"
+__version__ = "0.5.1"
 __all__ = ["GL_PROBLEM", "Budgets", "TaskSpec", "__version__", "require_gl", "tasks"]

@@ -105,6 +105,8 @@ def test_push_runs_its_recommended_preset_and_given_flags_win():
     for f, v in spec.recommended.items():  # --update auto: compiled, or eager where it is bf16
         if f == "update":
             v = "eager" if resolve_precision("auto") == "bf16" else "compiled"
+        if f == "precision":  # stored resolved: what the learners run in on this machine
+            v = resolve_precision("auto")
         assert getattr(cfg, f) == v, f
     # the same through the Python API: a plain RunConfig resolves to the same run
     api = RunConfig(env_id="hilserl/PusherPush-v0").resolved()
@@ -133,7 +135,7 @@ def test_the_push_preset_is_bf16_eager_where_bf16_is_native(monkeypatch):
 
     monkeypatch.setattr(system, "bf16_native", lambda device="cpu": True)
     cfg = RunConfig(env_id="pusher_push").resolved()
-    assert (cfg.utd, cfg.precision, cfg.update) == (10, "auto", "eager")
+    assert (cfg.utd, cfg.precision, cfg.update) == (10, "bf16", "eager")
     cfg.validate()
     assert RunConfig(env_id="pusher_push", precision="fp32").resolved().update == "compiled"
     with pytest.raises(ValueError, match="auto is bf16 on this hardware"):  # given: checked
@@ -143,10 +145,30 @@ def test_the_push_preset_is_bf16_eager_where_bf16_is_native(monkeypatch):
     assert RunConfig(env_id="pusher_push").resolved().update == "compiled"
 
 
+def test_precision_auto_is_stored_resolved_and_a_resume_elsewhere_is_refused(monkeypatch):
+    """config.json holds what the learners ran in: resuming a bf16 run on a CPU where auto is
+    float32 is a changed setting, not a silent switch half-way. A config written unresolved
+    ("auto") reads as it resolves on the machine that reads it."""
+    from hilserl.core import system
+    from hilserl.experiment.snapshot import config_diff, fingerprint
+
+    monkeypatch.setattr(system, "bf16_native", lambda device="cpu": True)
+    here = RunConfig(env_id="pusher_push").resolved()
+    stored = dataclasses.asdict(here)
+    assert stored["precision"] == "bf16" and config_diff(stored, here) == []
+    assert config_diff(stored | {"precision": "auto"}, here) == []
+    monkeypatch.setattr(system, "bf16_native", lambda device="cpu": False)
+    there = RunConfig(env_id="pusher_push").resolved()
+    assert there.precision == "fp32" and "precision" in config_diff(stored, there)
+    assert "precision" in config_diff(stored | {"precision": "auto"}, dataclasses.replace(
+        there, precision="bf16"))  # fmt: skip
+    assert fingerprint(here) != fingerprint(there)
+
+
 def test_the_push_preset_is_ten_critic_steps_on_the_compiled_update_and_gives_way(fp32_cpu):
     """Dense push alone: the sparse push and the contact tasks keep UTD 2 (measured there)."""
     cfg = RunConfig(env_id="pusher_push").resolved()
-    assert (cfg.utd, cfg.update, cfg.precision) == (10, "compiled", "auto")
+    assert (cfg.utd, cfg.update, cfg.precision) == (10, "compiled", "fp32")
     assert cfg.scratch_config().utd == 10  # scratch shares the critic's update budget
     for other in ("pusher_push_sparse", "pusher_dial", "pusher_slot", "pusher_track"):
         c = RunConfig(env_id=other).resolved()

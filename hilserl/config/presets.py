@@ -70,6 +70,11 @@ def apply_preset(c: RunConfig, spec) -> RunConfig:
     for name, v in preset_values(spec, preset).items():
         if getattr(c, name) is None:
             setattr(c, name, v)
+    if c.precision == "auto":  # stored as what it runs in: a resume elsewhere cannot change it
+        c.precision = resolve_precision("auto", c.device)
+        if update_given and c.update == "compiled" and c.precision == "bf16":
+            raise ValueError("--update compiled needs --precision fp32 (auto is bf16 on this "
+                             "hardware); use --update eager")  # fmt: skip
     if c.update == "auto" or (not update_given and c.update == "compiled"):
         # the compiled update is a speed-up: it gives way where compiling costs more than a
         # smoke run trains, or to what it lacks (the same update, to float32 rounding)
@@ -131,9 +136,8 @@ def validate(c: RunConfig) -> None:
     if c.chunk > 1 and c.update == "compiled":
         raise ValueError("--chunk needs --update eager (compiled is one-step SAC's)")
     if c.update == "compiled" and not compiles(c):  # what is left: objective, activation, bf16
-        auto = " (auto is bf16 on this hardware)" if c.precision == "auto" else ""
         raise ValueError("--update compiled needs --actor-objective sac or sac_bc, --activation "
-                         f"relu and --precision fp32{auto}; use --update eager")  # fmt: skip
+                         "relu and --precision fp32; use --update eager")  # fmt: skip
     if c.scratch_set:
         sc = c.scratch_config()
         if sc.target_subset is not None and not 1 <= sc.target_subset <= sc.n_critics:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from hilserl.config import RunConfig
 from hilserl.core.io import RunFileError, read_json
+from hilserl.core.system import resolve_precision
 
 CONFIG, METRICS, STATE, LOCK = "config.json", "metrics.json", "state", ".lock"
 BUDGET = "budget"  # --save-at: the actors at intermediate budgets
@@ -50,6 +51,8 @@ def _numbers(config: dict) -> dict:
     """A config's entries that determine the numbers (a later field at its old value left out,
     test_episodes where it equals eval_episodes: the test set's size before it had its own)."""
     config = RETIRED | {RENAMED.get(k, k): v for k, v in config.items()}
+    if config.get("precision") == "auto":  # 0.5.0 stored it unresolved: as it resolves here
+        config["precision"] = resolve_precision("auto", config.get("device", "cpu"))
     out = {
         k: v
         for k, v in config.items()
