@@ -101,6 +101,15 @@ def collect(root: Path, episodes: int) -> dict:
     return out
 
 
+def _pooled(g: dict) -> tuple[int, int]:
+    """(successes, episodes) over the seeds of one arm's budget point."""
+    return sum(x["successes"] for x in g.values()), sum(x["episodes"] for x in g.values())
+
+
+def _rate(x: dict) -> float:
+    return x["successes"] / x["episodes"]
+
+
 def table(res: dict, target: float) -> tuple[str, dict]:
     lines = ["arm       budget  seeds  pooled success [95% CI]    IQM [95% CI]        expert "
              "steps  per seed"]  # fmt: skip
@@ -108,21 +117,18 @@ def table(res: dict, target: float) -> tuple[str, dict]:
     for arm, by_budget in res.items():
         for step in sorted(by_budget):
             g = by_budget[step]
-            k, n = sum(x["successes"] for x in g.values()), sum(x["episodes"] for x in g.values())
+            k, n = _pooled(g)
             lo, hi = wilson_interval(k, n)
-            rates = [x["successes"] / x["episodes"] for x in g.values()]
+            rates = [_rate(x) for x in g.values()]
             iqm, ilo, ihi = stratified_bootstrap({"push": rates})
             expert = sum(x["expert"] for x in g.values()) / len(g)
-            per = " ".join(
-                f"{s}:{x['successes'] / x['episodes']:.2f}" for s, x in sorted(g.items())
-            )
+            per = " ".join(f"{s}:{_rate(x):.2f}" for s, x in sorted(g.items()))
             lines.append(f"{arm:<9} {step:>6,}  {len(g):>5}  {k:>4}/{n:<5} {k / n:.2f} "
                          f"[{lo:.2f}, {hi:.2f}]  {iqm:.2f} [{ilo:.2f}, {ihi:.2f}]  "
                          f"{expert:>12,.0f}  {per}")  # fmt: skip
             summary.setdefault(arm, {})[step] = {
                 "successes": k, "n": n, "ci": [lo, hi], "iqm": iqm, "iqm_ci": [ilo, ihi],
-                "expert_steps": expert, "per_seed": {s: x["successes"] / x["episodes"]
-                                                     for s, x in g.items()},
+                "expert_steps": expert, "per_seed": {s: _rate(x) for s, x in g.items()},
             }  # fmt: skip
     lines.append("")
     lines.append(f"samples to {target:.2f} test success (first saved budget reaching it):")
@@ -130,12 +136,8 @@ def table(res: dict, target: float) -> tuple[str, dict]:
         seeds = sorted({s for g in by_budget.values() for s in g})
         cells = []
         for s in seeds:
-            hit = [
-                b
-                for b in sorted(by_budget)
-                if s in by_budget[b]
-                and by_budget[b][s]["successes"] / by_budget[b][s]["episodes"] >= target
-            ]
+            hit = [b for b in sorted(by_budget)
+                   if s in by_budget[b] and _rate(by_budget[b][s]) >= target]  # fmt: skip
             cells.append(f"seed {s}: {f'{hit[0]:,}' if hit else 'not reached'}")
         lines.append(f"  {arm:<8} " + ", ".join(cells))
     return "\n".join(lines), summary
@@ -148,17 +150,14 @@ def against(res: dict, other: dict) -> str:
     for arm in res:
         for step in sorted(set(res[arm]) & set(other.get(arm, {}))):
             a, b = res[arm][step], other[arm][step]
-            ka, na = sum(x["successes"] for x in a.values()), sum(x["episodes"] for x in a.values())
-            kb, nb = sum(x["successes"] for x in b.values()), sum(x["episodes"] for x in b.values())
+            (ka, na), (kb, nb) = _pooled(a), _pooled(b)
             lo, hi = newcombe_diff_interval(ka, na, kb, nb)
             common = sorted(set(a) & set(b))
-            d = [a[s]["successes"] / a[s]["episodes"] - b[s]["successes"] / b[s]["episodes"]
-                 for s in common]  # fmt: skip
+            d = [_rate(a[s]) - _rate(b[s]) for s in common]
             per, verdict = "-", "not ranked (under two common seeds)"
             if len(d) > 1:
                 m, plo, phi = stratified_bootstrap({"seeds": d}, lambda x: float(x.mean()))
                 per, verdict = f"{m:+.2f} [{plo:+.2f}, {phi:+.2f}]", ranked((lo, hi), (plo, phi))
-            verdict = verdict.replace("no difference", "no measurable difference")
             lines.append(f"{arm:<9} {step:>6,}  {len(common):>5}  {ka / na - kb / nb:+.2f} "
                          f"[{lo:+.2f}, {hi:+.2f}] ({ka}/{na} against {kb}/{nb})  {per}  "
                          f"{verdict}")  # fmt: skip

@@ -183,9 +183,9 @@ def to_text(rows: list[dict], markdown: bool = False) -> str:
 
 def ranked(pooled: tuple[float, float], paired: tuple[float, float]) -> str:
     """``beats`` / ``loses`` where the pooled and the per-seed intervals of a difference both
-    exclude zero on the same side, else ``no difference``."""
+    exclude zero on the same side, else ``no measurable difference``."""
     lo, hi = min(pooled[0], paired[0]), max(pooled[1], paired[1])
-    return "beats" if lo > 0 else "loses" if hi < 0 else "no difference"
+    return "beats" if lo > 0 else "loses" if hi < 0 else "no measurable difference"
 
 
 def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dict]:
@@ -243,9 +243,10 @@ def comparison_text(rows: list[dict], markdown: bool = False) -> str:
         ])  # fmt: skip
     title = f"each variant against the first ({rows[0]['variant']}), final online success:"
     legend = (
-        "beats / loses: both intervals exclude zero on the same side; otherwise no difference"
-        " (the pooled interval treats every test episode as a draw, the per-seed one resamples"
-        " the seeds both variants ran; on one seed there is nothing to resample: not ranked)"
+        "beats / loses: both intervals exclude zero on the same side; otherwise no measurable"
+        " difference (the pooled interval treats every test episode as a draw, the per-seed one"
+        " resamples the seeds both variants ran; on one seed there is nothing to resample: not"
+        " ranked)"
     )
     return title + "\n" + _table(head, body, markdown) + "\n" + legend + "\n"
 

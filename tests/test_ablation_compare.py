@@ -30,7 +30,7 @@ def test_one_lucky_seed_is_no_difference():
     lucky = _row("lucky", {0: 90, 1: 55, 2: 45, 3: 52, 4: 48})
     c = against_first([BASE, lucky])[1]
     assert c["pooled_diff"][0] > 0  # the pooled interval alone would call it a win
-    assert c["paired_diff"][1] <= 0 and c["verdict"] == "no difference"
+    assert c["paired_diff"][1] <= 0 and c["verdict"] == "no measurable difference"
 
 
 def test_only_common_seeds_are_paired_and_the_table_names_the_baseline():
