@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from eval.runs import check_comparable, load_run
+from eval.runs import check_comparable, find_runs, load_run
 from eval.stats import (
     excludes_zero,
     iqm,
@@ -30,15 +30,14 @@ ABLATION_KEYS = ("hil_online_successes", "hil_online_best_metric", "hil_online_m
 def load_variant(folder: Path, seeds: list[int] | None = None) -> list[dict]:
     """The finished runs under ``folder`` (only training seeds ``seeds``, when given)."""
     runs = []
-    for m in sorted(Path(folder).glob("**/metrics.json")):
-        if "report" not in m.parts:
-            run = load_run(m.parent)
-            if seeds and run["seed"] not in seeds:
-                continue
-            missing = [k for k in ABLATION_KEYS if k not in run]
-            if missing:
-                raise ValueError(f"{m} lacks {', '.join(missing)} (not an ablation run?)")
-            runs.append(run)
+    for d in find_runs([folder]):  # as every report finds them: symlinked seeds included
+        run = load_run(d)
+        if seeds and run["seed"] not in seeds:
+            continue
+        missing = [k for k in ABLATION_KEYS if k not in run]
+        if missing:
+            raise ValueError(f"{d}/metrics.json lacks {', '.join(missing)} (not an ablation run?)")
+        runs.append(run)
     if not runs:
         among = f" of seeds {' '.join(map(str, seeds))}" if seeds else ""
         raise FileNotFoundError(f"no finished runs{among} under {folder}")

@@ -268,6 +268,13 @@ def test_report_ablation_seeds_keeps_only_those_seeds(tmp_path, hilserl_cmd):
     bad = report("--seeds", "7")
     assert bad.returncode != 0 and "no finished runs of seeds 7 under" in bad.stderr
     assert len(bad.stderr.strip().splitlines()) == 1 and "Traceback" not in bad.stderr
+    # a variant assembled from symlinked run folders (seeds of two sweeps) is read as a sweep
+    (tmp_path / "linked").mkdir()
+    for s in SEEDS:
+        (tmp_path / "linked" / f"seed{s}").symlink_to(tmp_path / "other" / f"seed{s}")
+    from eval.ablation import load_variant
+
+    assert [r["seed"] for r in load_variant(tmp_path / "linked")] == list(SEEDS)
     no = subprocess.run([*hilserl_cmd, "report", str(tmp_path / "base"), "--seeds", "0"],
                         capture_output=True, text=True, timeout=120)  # fmt: skip
     assert no.returncode == 2 and "--seeds needs --ablation" in no.stderr
