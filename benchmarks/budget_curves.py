@@ -144,15 +144,19 @@ def table(res: dict, target: float) -> tuple[str, dict]:
 
 
 def against(res: dict, other: dict) -> str:
-    """``res`` - ``other`` per arm and budget both have: pooled and per-seed, with the verdict."""
+    """``res`` - ``other`` per arm and budget both have, on the seeds both have: pooled and
+    per-seed, with the verdict."""
     lines = ["arm       budget  seeds  success - other, pooled [Newcombe 95%]  per seed "
              "[bootstrap 95%]  verdict"]  # fmt: skip
     for arm in res:
         for step in sorted(set(res[arm]) & set(other.get(arm, {}))):
-            a, b = res[arm][step], other[arm][step]
+            common = sorted(set(res[arm][step]) & set(other[arm][step]))
+            if not common:
+                continue
+            a = {s: res[arm][step][s] for s in common}
+            b = {s: other[arm][step][s] for s in common}
             (ka, na), (kb, nb) = _pooled(a), _pooled(b)
             lo, hi = newcombe_diff_interval(ka, na, kb, nb)
-            common = sorted(set(a) & set(b))
             d = [_rate(a[s]) - _rate(b[s]) for s in common]
             per, verdict = "-", "not ranked (under two common seeds)"
             if len(d) > 1:

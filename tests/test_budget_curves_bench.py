@@ -55,6 +55,15 @@ def test_against_itself_through_symlinks_is_no_difference(bench, sweep, capsys):
         bench.main([str(sweep / "a"), "--episodes", "3", "--against", str(b), "--seeds", "0"]) == 0
     )
     assert "not ranked (under two common seeds)" in capsys.readouterr().out
+    # a folder with fewer seeds: both sides pooled over the seeds they share, not all of each
+    c = sweep / "c"
+    c.mkdir(exist_ok=True)
+    if not (c / "seed0").exists():
+        (c / "seed0").symlink_to(sweep / "a" / "seed0", target_is_directory=True)
+    assert bench.main([str(sweep / "a"), "--episodes", "3", "--against", str(c)]) == 0
+    out = capsys.readouterr().out.split(f"against {c}:")[-1]
+    rows = [ln for ln in out.splitlines() if ln.startswith(("hil ", "prior "))]
+    assert len(rows) == 3 and all("/3 against " in r and "+0.00 [" in r for r in rows), rows
 
 
 def test_a_folder_without_runs_is_a_one_line_error(bench, tmp_path, capsys):
