@@ -56,7 +56,7 @@ GROUPS = {
 SCRATCH_FIELDS = (
     "log_std_init", "n_step", "chunk", "batch_size", "lr", "gamma", "tau", "alpha", "auto_alpha",
     "target_entropy", "utd", "learning_starts", "layer_norm", "n_critics", "target_subset",
-    "actor_q", "hidden", "activation",
+    "actor_q", "hidden", "actor_hidden", "activation",
 )  # fmt: skip
 
 
@@ -121,6 +121,10 @@ class RunConfig(  # fields in --help order: dataclasses take the last base's fir
             log_std_init=self.scratch_log_std_init,
             **parse_overrides(self.scratch_set, RunConfig, SCRATCH_FIELDS),
         )
+
+    def actor_layers(self) -> tuple[int, ...]:
+        """The actor's hidden sizes: --actor-hidden, or --hidden where that is empty."""
+        return tuple(int(h) for h in (self.actor_hidden or self.hidden))
 
     def arm_list(self) -> list[str]:
         return [a.strip() for a in self.arms.split(",") if a.strip()]

@@ -94,6 +94,10 @@ class OnlineGroup:
     hidden: list | None = ref(
         [256, 256], "hidden layer sizes of actor and critics", nargs="+", type=int
     )
+    actor_hidden: list | None = ref(
+        [], "the actor's own hidden layer sizes (the prior's, a residual's trunk and IBRL's "
+        "proposal alike), the critics keeping --hidden [none: --hidden]", nargs="+", type=int,
+    )  # fmt: skip
     activation: Literal["relu", "tanh", "elu", "gelu", "silu"] | None = ref(
         "relu", "hidden activation"
     )

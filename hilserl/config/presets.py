@@ -115,8 +115,9 @@ def validate(c: RunConfig) -> None:
         raise ValueError("--eval-interval is larger than an arm's online budget")
     if c.learning_starts >= c.scratch_steps:
         raise ValueError("--learning-starts must be >= 0 and below --scratch-steps")
-    if not c.hidden or min(c.hidden) < 1 or max(c.hidden) > 4096 or len(c.hidden) > 8:
-        raise ValueError("--hidden needs 1 to 8 layer sizes, each in [1, 4096]")
+    for flag, sizes in (("--hidden", c.hidden), ("--actor-hidden", c.actor_layers())):
+        if not sizes or min(sizes) < 1 or max(sizes) > 4096 or len(sizes) > 8:
+            raise ValueError(f"{flag} needs 1 to 8 layer sizes, each in [1, 4096]")
     if c.target_subset is not None and not 1 <= c.target_subset <= c.n_critics:
         raise ValueError("--target-subset must be between 1 and --n-critics")
     if c.intervener == "human" and not c.interventions:

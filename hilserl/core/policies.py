@@ -82,14 +82,15 @@ def actor_checkpoint(actor: Actor, cfg, extra: dict | None = None) -> dict:
     run's prior); IBRL's critics are the run's ensemble."""
     ibrl, chunk = isinstance(actor, ProposalPolicy), int(getattr(actor, "chunk", 1))
     critics = {"n_critics": cfg.n_critics, "layer_norm": bool(cfg.layer_norm),
-               "actor_q": actor.actor_q} if ibrl else None  # fmt: skip
+               "actor_q": actor.actor_q, "hidden": [int(h) for h in cfg.hidden],
+               } if ibrl else None  # fmt: skip
     return {
         "format": ACTOR_FORMAT,
         "env_id": cfg.env_id,
         "obs_dim": actor.obs_dim,
         "act_dim": actor.act_dim // chunk,  # the env's; the network emits chunk of them
         "chunk": chunk,
-        "hidden": [int(h) for h in cfg.hidden],
+        "hidden": list(cfg.actor_layers()),  # the actor's (IBRL's critics: under "ibrl")
         "activation": cfg.activation,
         "residual": isinstance(actor, ResidualActor),
         "ibrl": critics,
@@ -124,7 +125,9 @@ def load_actor(
             return ResidualActor(actor(), hidden, act)
         if ck.get("ibrl"):
             q = ck["ibrl"]
-            critic = EnsembleCritic(*dims, int(q["n_critics"]), hidden, act, bool(q["layer_norm"]))
+            q_hidden = tuple(q.get("hidden", hidden))  # before --actor-hidden: the actor's
+            n, ln = int(q["n_critics"]), bool(q["layer_norm"])
+            critic = EnsembleCritic(*dims, n, q_hidden, act, ln)
             return ProposalPolicy(actor(), actor(), critic, q["actor_q"])
         return actor()
 

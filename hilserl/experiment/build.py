@@ -54,10 +54,11 @@ class Dims:
 
 def make_nets(cfg: RunConfig, dims: Dims, stream: str) -> tuple[Actor, EnsembleCritic]:
     gen = torch_gen(cfg.seed, stream, "cpu")  # built on the CPU, then moved to cfg.device
-    hidden = tuple(cfg.hidden)
     o, a, s = dims.obs_dim, dims.act_dim * cfg.chunk, dims.obs_scale  # --chunk: a whole chunk
-    actor = Actor(o, a, hidden, cfg.activation, cfg.log_std_init, gen, s, cfg.chunk)
-    critic = EnsembleCritic(o, a, cfg.n_critics, hidden, cfg.activation, cfg.layer_norm, gen, s)
+    actor = Actor(o, a, cfg.actor_layers(), cfg.activation, cfg.log_std_init, gen, s, cfg.chunk)
+    critic = EnsembleCritic(
+        o, a, cfg.n_critics, tuple(cfg.hidden), cfg.activation, cfg.layer_norm, gen, s
+    )
     return actor.to(cfg.device), critic.to(cfg.device)
 
 
@@ -65,7 +66,7 @@ def residual_actor(cfg: RunConfig, dims: Dims, base: Actor, stream: str) -> Resi
     """``--residual``: a residual actor on ``base`` (frozen, not copied), the run's architecture."""
     gen = torch_gen(cfg.seed, stream, "cpu")
     actor = ResidualActor(
-        base, tuple(cfg.hidden), cfg.activation, cfg.log_std_init, gen, dims.obs_scale
+        base, cfg.actor_layers(), cfg.activation, cfg.log_std_init, gen, dims.obs_scale
     )
     return actor.to(cfg.device)
 
@@ -186,10 +187,13 @@ def memory_estimate(cfg: RunConfig, dims: Dims) -> dict[str, int]:
     width = 2 * o + a + 3
     extra = cfg.hil_steps if cfg.interventions else 0
     rows = max(cfg.corr_episodes * 1_000 + cfg.hil_steps + extra, cfg.scratch_steps)
-    sizes = [o + a, *cfg.hidden, 1]
-    mlp = sum(i * j + j for i, j in zip(sizes[:-1], sizes[1:], strict=True))
-    params = mlp * (1 + 2 * e)  # actor, critics and target critics
-    activations = cfg.batch_size * sum(cfg.hidden) * (1 + e) * 4  # forward + backward, roughly
+
+    def mlp(sizes: list[int]) -> int:
+        return sum(i * j + j for i, j in zip(sizes[:-1], sizes[1:], strict=True))
+
+    actor = [*cfg.actor_layers()]
+    params = mlp([o, *actor, 2 * a]) + 2 * e * mlp([o + a, *cfg.hidden, 1])  # + target critics
+    activations = cfg.batch_size * (sum(actor) + e * sum(cfg.hidden)) * 4  # fwd + bwd, roughly
     return {
         "replay": 4 * rows * width,
         "networks": 4 * params * 3,  # weights and two Adam moments
@@ -211,5 +215,6 @@ def check_memory(cfg: RunConfig, dims: Dims, fraction: float = 0.8) -> None:
         parts = ", ".join(f"{k} {v / 2**30:.1f} GiB" for k, v in need.items())
         raise ValueError(
             f"this run needs about {total / 2**30:.1f} GiB ({parts}); the machine has "
-            f"{have / 2**30:.1f} GiB: lower --hidden, --n-critics, --batch-size or the budgets"
+            f"{have / 2**30:.1f} GiB: lower --hidden, --actor-hidden, --n-critics, --batch-size "
+            "or the budgets"
         )
