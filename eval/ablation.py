@@ -101,6 +101,7 @@ def variant_row(name: str, runs: list[dict]) -> dict:
         "hil_wall_s": statistics.fmean(r["wall_clock"]["hil"] for r in runs),
         "per_seed_final": [f"{r['hil_final_successes']}/{r['n_pooled']}" for r in runs],
         "seed_final": {r["seed"]: r["hil_final_successes"] / r["n_pooled"] for r in runs},
+        "seed_counts": {r["seed"]: (r["hil_final_successes"], r["n_pooled"]) for r in runs},
         "final_counts": (kf, n),
     }
     row["final_vs_prior_significant"] = excludes_zero(*row["final_vs_prior"])
@@ -187,10 +188,20 @@ def ranked(pooled: tuple[float, float], paired: tuple[float, float]) -> str:
     return "beats" if lo > 0 else "loses" if hi < 0 else "no measurable difference"
 
 
+def _counts_over(row: dict, seeds: list[int]) -> tuple[int, int]:
+    """A row's final (successes, episodes) pooled over ``seeds``; all of its seeds where none is
+    given or the row has no per-seed counts."""
+    per_seed = row.get("seed_counts")
+    if not seeds or per_seed is None:
+        return row["final_counts"]
+    return sum(per_seed[s][0] for s in seeds), sum(per_seed[s][1] for s in seeds)
+
+
 def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dict]:
     """Each variant's final online success against the first variant's (the baseline), two ways:
-    the pooled counts' difference (Newcombe; every test episode one draw, so it ignores how much
-    seeds differ) and the mean of the per-seed differences over the seeds both ran, with a
+    the pooled counts' difference over the seeds both ran (Newcombe; every test episode one draw,
+    so it ignores how much seeds differ) and the mean of the per-seed differences over the same
+    seeds, with a
     percentile bootstrap over those seeds (seed-to-seed spread included, few seeds). A variant
     ``beats`` the baseline (or ``loses``) only when both intervals exclude zero on the same side;
     on fewer than two common seeds there is no per-seed interval, and the variant is not ranked.
@@ -200,7 +211,8 @@ def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dic
     for r in rows:
         common = sorted(set(r["seed_final"]) & set(base["seed_final"]))
         d = np.array([r["seed_final"][s] - base["seed_final"][s] for s in common])
-        pooled = newcombe_diff_interval(*r["final_counts"], *base["final_counts"])
+        (k, n), (kb, nb) = _counts_over(r, common), _counts_over(base, common)
+        pooled = newcombe_diff_interval(k, n, kb, nb)
         # one seed has no seed-to-seed spread to resample: no per-seed interval, and no verdict
         paired = None
         if len(d) > 1:
@@ -212,8 +224,7 @@ def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dic
         scores = list(r["seed_final"].values())
         out.append({
             "variant": r["variant"], "seeds": common, "pooled_diff": pooled,
-            "pooled_point": r["final_counts"][0] / r["final_counts"][1]
-            - base["final_counts"][0] / base["final_counts"][1],
+            "pooled_point": k / n - kb / nb,
             "paired_diff": paired, "iqm": stratified_bootstrap({"seeds": scores}, iqm, reps,
                                                                seed=seed),
             "verdict": verdict,
@@ -243,9 +254,9 @@ def comparison_text(rows: list[dict], markdown: bool = False) -> str:
     title = f"each variant against the first ({rows[0]['variant']}), final online success:"
     legend = (
         "beats / loses: both intervals exclude zero on the same side; otherwise no measurable"
-        " difference (the pooled interval treats every test episode as a draw, the per-seed one"
-        " resamples the seeds both variants ran; on one seed there is nothing to resample: not"
-        " ranked)"
+        " difference (both are over the seeds both variants ran: the pooled interval treats"
+        " every test episode as a draw, the per-seed one resamples the seeds; on one seed there"
+        " is nothing to resample: not ranked)"
     )
     return title + "\n" + _table(head, body, markdown) + "\n" + legend + "\n"
 

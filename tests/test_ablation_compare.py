@@ -7,6 +7,7 @@ from eval.ablation import against_first, comparison_text
 def _row(name, per_seed, n=100):
     k = sum(per_seed.values())
     return {"variant": name, "seed_final": {s: v / n for s, v in per_seed.items()},
+            "seed_counts": {s: (v, n) for s, v in per_seed.items()},
             "final_counts": (k, n * len(per_seed))}  # fmt: skip
 
 
@@ -37,6 +38,9 @@ def test_only_common_seeds_are_paired_and_the_table_names_the_baseline():
     partial = _row("partial", {0: 60, 1: 65})
     c = against_first([BASE, partial])[1]
     assert c["seeds"] == [0, 1]
+    # pooled over seeds 0 and 1 too: 125/200 against 105/200, not against all five of BASE's
+    assert abs(c["pooled_point"] - (125 - 105) / 200) < 1e-12
+    assert abs(c["pooled_point"] - (125 / 200 - 250 / 500)) > 0.02  # what all five gave
     text = comparison_text([BASE, partial])
     assert "against the first (base)" in text and "partial" in text
 

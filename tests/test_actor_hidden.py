@@ -42,8 +42,9 @@ def test_an_unset_actor_hidden_leaves_the_fingerprint_and_the_weights_as_they_we
     dims = Dims.of(base.task())
     a, c = make_nets(base, dims, "t")
     b, d = make_nets(same, dims, "t")  # the same sizes given explicitly: the same draws
-    assert all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values()))
-    assert all(torch.equal(x, y) for x, y in zip(c.state_dict().values(), d.state_dict().values()))
+    for one, two in ((a, b), (c, d)):
+        pairs = zip(one.state_dict().values(), two.state_dict().values(), strict=True)
+        assert all(torch.equal(x, y) for x, y in pairs)
     wide = RunConfig(env_id="pusher_push", actor_hidden=[512, 512, 512]).resolved()
     assert fingerprint(wide) != fingerprint(base)
 
@@ -60,7 +61,7 @@ def test_checkpoints_of_a_wider_actor_rebuild(tmp_path, flags):
     shell = actor_shell(p.cfg, p.dims, primed=True)
     shell.load_state_dict(res.final_actor)
     assert torch.equal(shell.deterministic(obs), p.arm.policy.deterministic(obs))
-    assert [48, 24] == _widths(loaded)[:2]
+    assert _widths(loaded)[:2] == [48, 24]
     if flags.get("ibrl"):
         assert _critic_widths(loaded.critic) == [32, 32, 1]
 
