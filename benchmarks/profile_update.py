@@ -2,16 +2,18 @@
 
     .venv/bin/python benchmarks/profile_update.py [--threads 1] [--updates 300] [--utd 1]
         [--n-critics 2] [--target-subset 2] [--layer-norm] [--ops] [--no-compiled]
+        [--hidden 256 256] [--actor-hidden 512 512 512]
 
-Builds the learners of the speed benchmark's workload (networks [256, 256], batch 256, the
-reach task's sizes), fills a replay with random transitions, and times each phase of
-``SAC.update`` separately (median over updates, ``time.perf_counter`` around each phase): the
-batch gather, the TD target (actor on s', target critics), the critic's forward + backward,
-its optimiser step, the actor's forward + backward through the critics, its optimiser step,
-and the Polyak average. Then the compiled update (``--update compiled``: one graph, so two
-phases: the critic-only update of a UTD step's first calls and the one with the actor), alternated
-with the eager ``SAC.update``, and each against its matmul floor (its matmul FLOPs at the rate a
-lone (E, 256, 256) ``bmm`` reaches here). ``--ops`` also prints torch.profiler's top operators.
+Builds the learners of the speed benchmark's workload (networks [256, 256] unless --hidden or
+--actor-hidden say otherwise, batch 256, the reach task's sizes), fills a replay with random
+transitions, and times each phase of ``SAC.update`` separately (median over updates,
+``time.perf_counter`` around each phase): the batch gather, the TD target (actor on s', target
+critics), the critic's forward + backward, its optimiser step, the actor's forward + backward
+through the critics, its optimiser step, and the Polyak average. Then the compiled update
+(``--update compiled``: one graph, so two phases: the critic-only update of a UTD step's first
+calls and the one with the actor), alternated with the eager ``SAC.update``, and each against
+its matmul floor (its matmul FLOPs at the rate a lone (E, 256, 256) ``bmm`` reaches here).
+``--ops`` also prints torch.profiler's top operators.
 Not a test.
 """
 
@@ -52,9 +54,9 @@ def build(args) -> tuple[SAC, object, RunConfig]:
     extra = {"precision": args.precision} if args.precision != "fp32" else {}
     if args.target_subset:
         extra["target_subset"] = args.target_subset
-    cfg = RunConfig(seed=0, n_critics=args.n_critics, layer_norm=args.layer_norm, **extra).resolved(
-        SPEC
-    )
+    cfg = RunConfig(seed=0, n_critics=args.n_critics, layer_norm=args.layer_norm,
+                    hidden=args.hidden, actor_hidden=args.actor_hidden or [], **extra)  # fmt: skip
+    cfg = cfg.resolved(SPEC)
     dims = Dims.of(SPEC)
     actor, critic = make_nets(cfg, dims, "bench")
     sac = SAC(actor, critic, copy.deepcopy(critic), sac_config(cfg), torch_gen(0, "bench", "cpu"))
@@ -108,10 +110,10 @@ def matmul_flops(cfg: RunConfig, dims) -> dict[str, float]:
     """The update's matmul FLOPs by phase (2 m n k each): what no fusion can remove."""
     b, e = cfg.batch_size, cfg.n_critics
     s = cfg.target_subset if cfg.target_subset and cfg.target_subset < e else e
-    a_sizes = [dims.obs_dim, *cfg.hidden]
+    a_sizes = [dims.obs_dim, *cfg.actor_layers()]
     c_sizes = [dims.obs_dim + dims.act_dim, *cfg.hidden, 1]
     pairs = zip(a_sizes, a_sizes[1:], strict=False)
-    actor = sum(2 * b * i * o for i, o in pairs) + 2 * b * cfg.hidden[-1] * 2 * dims.act_dim
+    actor = sum(2 * b * i * o for i, o in pairs) + 2 * b * a_sizes[-1] * 2 * dims.act_dim
     actor_in = actor - 2 * b * a_sizes[0] * a_sizes[1]  # input grads: not of the first layer
     critic = sum(2 * b * i * o for i, o in zip(c_sizes, c_sizes[1:], strict=False))
     critic_in = critic - 2 * b * c_sizes[0] * c_sizes[1]
@@ -173,6 +175,9 @@ def main(argv=None) -> int:
     p.add_argument("--no-compiled", action="store_true", help="skip the compiled update")
     p.add_argument("--precision", default="fp32", choices=("fp32", "bf16", "auto"))
     p.add_argument("--ops", action="store_true", help="also print torch.profiler's top ops")
+    p.add_argument("--hidden", type=int, nargs="+", default=[256, 256], help="the critics' layers")
+    p.add_argument("--actor-hidden", type=int, nargs="+", default=None,
+                   help="the actor's layers (default: --hidden's)")  # fmt: skip
     args = p.parse_args(argv)
     tune_malloc()
     torch.set_num_threads(args.threads)
@@ -187,7 +192,9 @@ def main(argv=None) -> int:
         sac.update(batch)
         whole.append(time.perf_counter() - t)
     med = {k: statistics.median(r[k] for r in rows) * 1e3 for k in PHASES}
-    print(f"one update, {args.threads} thread(s), E={args.n_critics}, median of {args.updates}:")
+    nets = f"critics {cfg.hidden}, actor {list(cfg.actor_layers())}"
+    print(f"one update, {args.threads} thread(s), E={args.n_critics}, {nets}, "
+          f"median of {args.updates}:")  # fmt: skip
     for k, v in med.items():
         print(f"  {k:>15} {v:6.2f} ms")
     print(f"  {'sum':>15} {sum(med.values()):6.2f} ms;  SAC.update alone "

@@ -59,6 +59,7 @@ def _add_field(p, f, kind, multi: bool) -> None:
     if "reference" in f.metadata:
         r = f.metadata["reference"]
         shown = " ".join(map(str, r)) if isinstance(r, list) else r
+        shown = "none" if shown in ("", None) else shown
         help_ += f" (reference: {shown}; default: the task's preset)"
     elif default not in (None, [], ""):
         shown = " ".join(map(str, default)) if isinstance(default, list) else default

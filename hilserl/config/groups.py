@@ -96,7 +96,7 @@ class OnlineGroup:
     )
     actor_hidden: list | None = ref(
         [], "the actor's own hidden layer sizes (the prior's, a residual's trunk and IBRL's "
-        "proposal alike), the critics keeping --hidden [none: --hidden]", nargs="+", type=int,
+        "proposal alike), the critics keeping --hidden; none: --hidden's", nargs="+", type=int,
     )  # fmt: skip
     activation: Literal["relu", "tanh", "elu", "gelu", "silu"] | None = ref(
         "relu", "hidden activation"
