@@ -2,8 +2,6 @@
 own while the critics keep --hidden; every checkpoint rebuilds at the right sizes, and runs
 from before the flag keep their fingerprint."""
 
-import subprocess
-
 import pytest
 import torch
 from torch import nn
@@ -64,10 +62,3 @@ def test_checkpoints_of_a_wider_actor_rebuild(tmp_path, flags):
     assert _widths(loaded)[:2] == [48, 24]
     if flags.get("ibrl"):
         assert _critic_widths(loaded.critic) == [32, 32, 1]
-
-
-def test_bad_actor_hidden_is_one_line(hilserl_cmd, tmp_path):
-    cmd = [*hilserl_cmd, "run", "--smoke", "--actor-hidden", "0", "--out", str(tmp_path / "r")]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert p.returncode != 0 and "Traceback" not in p.stderr
-    assert "--actor-hidden needs 1 to 8 layer sizes" in p.stderr

@@ -115,9 +115,7 @@ def validate(c: RunConfig) -> None:
         raise ValueError("--eval-interval is larger than an arm's online budget")
     if c.learning_starts >= c.scratch_steps:
         raise ValueError("--learning-starts must be >= 0 and below --scratch-steps")
-    for flag, sizes in (("--hidden", c.hidden), ("--actor-hidden", c.actor_layers())):
-        if not sizes or min(sizes) < 1 or max(sizes) > 4096 or len(sizes) > 8:
-            raise ValueError(f"{flag} needs 1 to 8 layer sizes, each in [1, 4096]")
+    _check_layers(c)
     if c.target_subset is not None and not 1 <= c.target_subset <= c.n_critics:
         raise ValueError("--target-subset must be between 1 and --n-critics")
     if c.intervener == "human" and not c.interventions:
@@ -146,6 +144,14 @@ def validate(c: RunConfig) -> None:
         if sc.chunk > 1 and sc.n_step not in (1, sc.chunk):
             raise ValueError("--scratch-set: chunk H backs up H steps: leave n_step at 1")
         check_domains(sc, prefix="--scratch-set ")
+        _check_layers(sc, "--scratch-set ")
+
+
+def _check_layers(c: RunConfig, prefix: str = "") -> None:
+    for flag, sizes in (("--hidden", c.hidden), ("--actor-hidden", c.actor_layers())):
+        if not sizes or min(sizes) < 1 or max(sizes) > 4096 or len(sizes) > 8:
+            flag = f"{prefix}{flag[2:].replace('-', '_')}" if prefix else flag
+            raise ValueError(f"{flag} needs 1 to 8 layer sizes, each in [1, 4096]")
 
 
 def from_mapping(values: dict, where: str = "config") -> dict[str, Any]:
