@@ -165,6 +165,17 @@ def compiled_phases(sac: SAC, replay, cfg, n: int) -> None:
         print(f"  {k:>21} {statistics.median(v) * 1e3:7.2f} ms   floor {f * 1e3:6.2f} ms")
 
 
+def utd_step(sac: SAC, replay, cfg, args) -> float:
+    """Median seconds of one env step's updates at ``args.utd`` (eager)."""
+    times = []
+    for _ in range(max(args.updates // args.utd, 20)):
+        t = time.perf_counter()
+        for k in range(args.utd):
+            sac.update(replay.sample(cfg.batch_size), k == args.utd - 1)
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--threads", type=int, default=1)
@@ -175,6 +186,9 @@ def main(argv=None) -> int:
     p.add_argument("--no-compiled", action="store_true", help="skip the compiled update")
     p.add_argument("--precision", default="fp32", choices=("fp32", "bf16", "auto"))
     p.add_argument("--ops", action="store_true", help="also print torch.profiler's top ops")
+    p.add_argument("--utd", type=int, default=1,
+                   help="also time one env step's updates at this UTD: critic-only ones, the "
+                   "actor on the last (as a run does)")  # fmt: skip
     p.add_argument("--hidden", type=int, nargs="+", default=[256, 256], help="the critics' layers")
     p.add_argument("--actor-hidden", type=int, nargs="+", default=None,
                    help="the actor's layers (default: --hidden's)")  # fmt: skip
@@ -199,6 +213,9 @@ def main(argv=None) -> int:
         print(f"  {k:>15} {v:6.2f} ms")
     print(f"  {'sum':>15} {sum(med.values()):6.2f} ms;  SAC.update alone "
           f"{statistics.median(whole) * 1e3:.2f} ms")  # fmt: skip
+    if args.utd > 1:
+        print(f"  one env step at UTD {args.utd}: {utd_step(sac, replay, cfg, args) * 1e3:.2f} ms "
+              f"({args.utd - 1} critic-only updates, then one with the actor; median)")  # fmt: skip
     fl = matmul_flops(cfg, Dims.of(SPEC))
     rate = gflops(args.n_critics) * 1e9
     print(f"  matmul floor (at {rate / 1e9:.0f} GFLOP/s): "
