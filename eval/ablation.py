@@ -199,13 +199,12 @@ def _counts_over(row: dict, seeds: list[int]) -> tuple[int, int]:
 
 def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dict]:
     """Each variant's final online success against the first variant's (the baseline), two ways:
-    the pooled counts' difference over the seeds both ran (Newcombe; every test episode one draw,
-    so it ignores how much seeds differ) and the mean of the per-seed differences over the same
-    seeds, with a
-    percentile bootstrap over those seeds (seed-to-seed spread included, few seeds). A variant
-    ``beats`` the baseline (or ``loses``) only when both intervals exclude zero on the same side;
-    on fewer than two common seeds there is no per-seed interval, and the variant is not ranked.
-    Also each variant's IQM of per-seed final success with its bootstrap interval."""
+    the pooled counts' difference over the seeds both ran (Newcombe; every test episode one draw, so
+    it ignores how much seeds differ) and the mean of the per-seed differences over the same seeds,
+    with a percentile bootstrap over them (seed-to-seed spread included, few seeds). A variant
+    ``beats`` the baseline (or ``loses``) only when both intervals exclude zero on the same side; on
+    fewer than two common seeds there is no per-seed interval, and the variant is not ranked. Also
+    each variant's IQM of per-seed final success with its bootstrap interval."""
     base = rows[0]
     out = []
     for r in rows:
