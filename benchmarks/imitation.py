@@ -114,9 +114,7 @@ def grade(spec, policies: dict, labels: dict, seed: int, a, rows: dict) -> None:
 def versus_first(rows: dict[str, list]) -> None:
     """Each row against the first, by the ablation report's rule (``eval.ablation``): pooled
     Newcombe and the bootstrap of the mean per-seed difference, "beats" only when both agree."""
-    table = [{"variant": name, "seed_final": {r[0]: r[1] / r[2] for r in rs},
-              "seed_counts": {r[0]: (r[1], r[2]) for r in rs},
-              "final_counts": (sum(r[1] for r in rs), sum(r[2] for r in rs))}
+    table = [{"variant": name, "seed_counts": {r[0]: (r[1], r[2]) for r in rs}}
              for name, rs in rows.items()]  # fmt: skip
     print("\n" + comparison_text(table), end="")
 

@@ -100,9 +100,7 @@ def variant_row(name: str, runs: list[dict]) -> dict:
         "episode_success": _episode_success(runs),
         "hil_wall_s": statistics.fmean(r["wall_clock"]["hil"] for r in runs),
         "per_seed_final": [f"{r['hil_final_successes']}/{r['n_pooled']}" for r in runs],
-        "seed_final": {r["seed"]: r["hil_final_successes"] / r["n_pooled"] for r in runs},
         "seed_counts": {r["seed"]: (r["hil_final_successes"], r["n_pooled"]) for r in runs},
-        "final_counts": (kf, n),
     }
     row["final_vs_prior_significant"] = excludes_zero(*row["final_vs_prior"])
     if all(r.get("scratch_successes") is not None for r in runs):
@@ -188,13 +186,9 @@ def ranked(pooled: tuple[float, float], paired: tuple[float, float]) -> str:
     return "beats" if lo > 0 else "loses" if hi < 0 else "no measurable difference"
 
 
-def _counts_over(row: dict, seeds: list[int]) -> tuple[int, int]:
-    """A row's final (successes, episodes) pooled over ``seeds``; all of its seeds where none is
-    given or the row has no per-seed counts."""
-    per_seed = row.get("seed_counts")
-    if not seeds or per_seed is None:
-        return row["final_counts"]
-    return sum(per_seed[s][0] for s in seeds), sum(per_seed[s][1] for s in seeds)
+def _counts_over(counts: dict, seeds) -> tuple[int, int]:
+    """(successes, episodes) of per-seed ``counts`` pooled over ``seeds``."""
+    return sum(counts[s][0] for s in seeds), sum(counts[s][1] for s in seeds)
 
 
 def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dict]:
@@ -208,9 +202,14 @@ def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dic
     base = rows[0]
     out = []
     for r in rows:
-        common = sorted(set(r["seed_final"]) & set(base["seed_final"]))
-        d = np.array([r["seed_final"][s] - base["seed_final"][s] for s in common])
-        (k, n), (kb, nb) = _counts_over(r, common), _counts_over(base, common)
+        mine, theirs = r["seed_counts"], base["seed_counts"]
+        rate = {s: k / n for s, (k, n) in mine.items()}
+        rate_b = {s: k / n for s, (k, n) in theirs.items()}
+        common = sorted(set(mine) & set(theirs))
+        d = np.array([rate[s] - rate_b[s] for s in common])
+        # over the seeds both ran; with none in common, each over all of its own
+        k, n = _counts_over(mine, common or mine)
+        kb, nb = _counts_over(theirs, common or theirs)
         pooled = newcombe_diff_interval(k, n, kb, nb)
         # one seed has no seed-to-seed spread to resample: no per-seed interval, and no verdict
         paired = None
@@ -220,7 +219,7 @@ def against_first(rows: list[dict], reps: int = 2000, seed: int = 0) -> list[dic
         verdict = "-" if r is base else f"not ranked ({few})"
         if r is not base and paired is not None:
             verdict = ranked(pooled, paired[1:])
-        scores = list(r["seed_final"].values())
+        scores = list(rate.values())
         out.append({
             "variant": r["variant"], "seeds": common, "pooled_diff": pooled,
             "pooled_point": k / n - kb / nb,

@@ -5,10 +5,7 @@ from eval.ablation import against_first, comparison_text
 
 
 def _row(name, per_seed, n=100):
-    k = sum(per_seed.values())
-    return {"variant": name, "seed_final": {s: v / n for s, v in per_seed.items()},
-            "seed_counts": {s: (v, n) for s, v in per_seed.items()},
-            "final_counts": (k, n * len(per_seed))}  # fmt: skip
+    return {"variant": name, "seed_counts": {s: (v, n) for s, v in per_seed.items()}}
 
 
 BASE = _row("base", {0: 50, 1: 55, 2: 45, 3: 52, 4: 48})

@@ -191,7 +191,7 @@ def memory_estimate(cfg: RunConfig, dims: Dims) -> dict[str, int]:
     def mlp(sizes: list[int]) -> int:
         return sum(i * j + j for i, j in zip(sizes[:-1], sizes[1:], strict=True))
 
-    actor = [*cfg.actor_layers()]
+    actor = cfg.actor_layers()
     params = mlp([o, *actor, 2 * a]) + 2 * e * mlp([o + a, *cfg.hidden, 1])  # + target critics
     activations = cfg.batch_size * (sum(actor) + e * sum(cfg.hidden)) * 4  # fwd + bwd, roughly
     return {
