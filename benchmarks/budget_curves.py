@@ -22,6 +22,7 @@ both ran (bootstrap 95 %), ranked as ``hilserl report --ablation`` ranks variant
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import re
 import sys
@@ -41,13 +42,18 @@ NAME = re.compile(r"(?P<arm>\w+?)_step(?P<step>\d+)_final\.pt$")
 
 
 def _grade(path: Path, spec, evaluator: Evaluator, n: int) -> dict:
-    cache = path.with_suffix(".grade.json")
+    """The actor's test grade, from its cache while that names this file's bytes (a cache from
+    before it named them: while it is newer than the file)."""
+    cache, sha = path.with_suffix(".grade.json"), hashlib.sha256(path.read_bytes()).hexdigest()
     if cache.is_file():
         g = read_json(cache)
-        if g.get("episodes") == n:
+        fresh = g.get("sha256") == sha or (
+            "sha256" not in g and cache.stat().st_mtime >= path.stat().st_mtime
+        )
+        if g.get("episodes") == n and fresh:
             return g
     r = evaluator(TorchPolicy(load_actor(path, expect_dims=None)))
-    g = {"episodes": r.n, "successes": r.successes, "mean_metric": r.mean_metric}
+    g = {"episodes": r.n, "successes": r.successes, "mean_metric": r.mean_metric, "sha256": sha}
     atomic_write_json(cache, g)
     return g
 

@@ -70,3 +70,26 @@ def test_a_folder_without_runs_is_a_one_line_error(bench, tmp_path, capsys):
     assert bench.main([str(tmp_path), "--episodes", "3"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no finished run" in err[0]
+
+
+def test_a_grade_cache_counts_only_for_the_bytes_it_names(bench, sweep, tmp_path):
+    """A run redone with --force, or carried on with --extend, rewrites its final actor: the old
+    grade beside it must not stand for the new one."""
+    import os
+
+    out = tmp_path / "g.json"
+    assert bench.main([str(sweep / "a"), "--episodes", "3", "--json", str(out)]) == 0
+    truth = json.loads(out.read_text())["hil"]["200"]["successes"]
+    cache = sweep / "a" / "seed0" / "hil_final_actor.grade.json"
+    g = json.loads(cache.read_text())
+    assert len(g["sha256"]) == 64
+    for stale in ({**g, "successes": 99, "sha256": "0" * 64}, {"episodes": 3, "successes": 99}):
+        cache.write_text(json.dumps(stale))
+        os.utime(cache, (0, 0))  # a cache without a hash counts only while newer than the actor
+        assert bench.main([str(sweep / "a"), "--episodes", "3", "--json", str(out)]) == 0
+        assert json.loads(out.read_text())["hil"]["200"]["successes"] == truth, stale
+    fake = 0 if g["successes"] else 3
+    cache.write_text(json.dumps({**g, "successes": fake}))  # the same bytes: the cache is used
+    assert bench.main([str(sweep / "a"), "--episodes", "3", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["hil"]["200"]["successes"] == truth - g["successes"] + fake
+    cache.write_text(json.dumps(g))

@@ -297,6 +297,11 @@ class SystemGroup:
     smoke: bool = opt(False, "tiny budgets for a seconds-long end-to-end check")
     force: bool = opt(False, "overwrite a finished run in --out")
     resume: bool = opt(False, "continue an interrupted run in --out from its last saved state")
+    extend: bool = opt(
+        False, "continue the run in --out (finished or not) to a larger --hil-steps or "
+        "--scratch-steps, from its end: the same numbers as a run made to the larger budget "
+        "from the start; the old end's actors and metrics are kept in budget/",
+    )  # fmt: skip
     video: bool = opt(False, "render HIL-SERL and scratch rollouts to video.mp4 at the end")
     rerun: bool = opt(False, "write a Rerun recording serl.rrd into the run directory")
     quiet: bool = opt(False, "no progress bars")

@@ -134,6 +134,18 @@ def autocast(precision: str, device: str | object = "cpu"):
     return torch.autocast(kind, dtype=torch.bfloat16)
 
 
+def picklable(obj) -> bool:
+    """Whether ``obj`` can go to a spawned process (a lambda or a local function in a task made
+    at run time cannot)."""
+    import pickle
+
+    try:
+        pickle.dumps(obj)
+    except Exception:
+        return False
+    return True
+
+
 def unguarded_main_call() -> bool:
     """Whether this call comes from a script's top level outside ``if __name__ == "__main__":``:
     a spawned process imports that script again, and would make the call again."""

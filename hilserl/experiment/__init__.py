@@ -3,9 +3,10 @@
 One module per job: ``build`` (learners from the config and the task's spaces), ``arms`` (the
 online arms, wired by ``make_arm``), ``corrections``, ``interventions`` (who takes over),
 ``online`` (the loop both arms run), ``tracking`` (its tape, diagnostics and checkpoints),
-``snapshot`` (the run folder and resumes), ``hooks`` (progress, recording, signals), ``metrics``
-(the metrics.json schema), ``summary`` (the printed headline), ``runner`` (``run``: the phases
-in order), ``sweep`` and ``baseline``. The names below are imported on first use.
+``snapshot`` (the run folder and resumes), ``extend`` (a run carried on to larger budgets),
+``hooks`` (progress, recording, signals), ``metrics`` (the metrics.json schema), ``summary``
+(the printed headline), ``runner`` (``run``: the phases in order), ``sweep`` and ``baseline``.
+The names below are imported on first use.
 """
 
 import importlib

@@ -8,7 +8,6 @@ import copy
 import dataclasses
 import multiprocessing as mp
 import os
-import pickle
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -26,10 +25,11 @@ from hilserl.core.io import atomic_torch_save, atomic_write_json, check_finite, 
 from hilserl.core.policies import RandomPolicy, TorchPolicy, actor_checkpoint
 from hilserl.core.provenance import provenance
 from hilserl.core.seeding import seed_sets, stream_seed
-from hilserl.core.system import bf16_native, resolve_precision, tune_malloc, worker_init
+from hilserl.core.system import bf16_native, picklable, resolve_precision, tune_malloc, worker_init
 from hilserl.experiment.arms import KINDS, arm_config, make_arm
 from hilserl.experiment.build import Dims, actor_shell, build_prior, check_memory, make_nets
 from hilserl.experiment.corrections import check_corrections, corrections_for
+from hilserl.experiment.extend import prepare as prepare_extend
 from hilserl.experiment.hooks import Hooks
 from hilserl.experiment.inputs import check_inputs
 from hilserl.experiment.metrics import build_metrics, eval_dict
@@ -74,6 +74,8 @@ def run(config: RunConfig, task: TaskSpec | None = None, episode_bound: int | No
     check_inputs(config, cfg, spec, dims, seed_sets(cfg))  # before anything is written
     out = Path(cfg.out)
     with locked(out):
+        if cfg.extend:  # the folder made the longer run as it stood at the old one's end
+            cfg = prepare_extend(cfg, out)
         preflight(cfg, out)
         if cfg.force and not cfg.resume:
             clear_for_force(out)
@@ -141,14 +143,6 @@ def _wait(job, hooks: Hooks):
             return job.result(timeout=0.2)
         except FuturesTimeout:
             hooks.check_interrupt()
-
-
-def _picklable(obj) -> bool:
-    try:
-        pickle.dumps(obj)
-    except Exception:  # a lambda or a local function in a spec made at run time
-        return False
-    return True
 
 
 def _prior(cfg, dims, corr, out: Path, state: Path, hooks: Hooks, wall: dict):
@@ -254,7 +248,7 @@ def _start_scratch(cfg: RunConfig, spec: TaskSpec, hooks: Hooks):
     """--parallel-arms: the scratch arm in a second process from the start (it shares nothing
     with corrections -> prior -> HIL-SERL; classifier mode: it needs the classifier)."""
     classify = cfg.reward in ("classifier", "oracle")
-    if not cfg.parallel_arms or "scratch" not in cfg.arm_list() or classify or not _picklable(spec):
+    if not cfg.parallel_arms or "scratch" not in cfg.arm_list() or classify or not picklable(spec):
         return None
     from hilserl.core.system import unguarded_main_call
 

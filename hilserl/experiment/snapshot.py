@@ -31,7 +31,7 @@ ARTEFACTS = (
 )  # fmt: skip
 # flags that may differ between a run and its --resume: they change nothing computed
 RESUME_FREE = frozenset(
-    {"resume", "force", "quiet", "video", "rerun", "out", "parallel_arms", "save_at"}
+    {"resume", "force", "extend", "quiet", "video", "rerun", "out", "parallel_arms", "save_at"}
 )
 
 
@@ -137,7 +137,8 @@ def clear_for_force(out: Path) -> None:
     (out / METRICS).unlink(missing_ok=True)
     for name in ARTEFACTS:
         (out / name).unlink(missing_ok=True)
-    for p in (*(out / STATE).glob("*.pt"), *(out / BUDGET).glob("*.pt")):
+    budget = (*(out / BUDGET).glob("*.pt"), *(out / BUDGET).glob("metrics_*.json"))
+    for p in (*(out / STATE).glob("*.pt"), *budget):
         p.unlink()
     (out / CONFIG).unlink(missing_ok=True)
 

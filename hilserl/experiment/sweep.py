@@ -24,6 +24,7 @@ from hilserl.config import RunConfig
 from hilserl.core.errors import SweepFailed  # noqa: F401  (raised here, caught by the CLI)
 from hilserl.core.io import read_json
 from hilserl.core.system import stop_pool, worker_init
+from hilserl.experiment.extend import growth
 from hilserl.experiment.snapshot import config_diff, locked
 
 
@@ -103,6 +104,11 @@ def _prepare(cfg: RunConfig, force: bool = False) -> RunConfig | None:
     """What to do with one job: None (finished with these settings), resume, or start afresh.
     A folder that holds a run with other settings is refused unless ``force``."""
     st = status(cfg)
+    if cfg.extend:  # run's --extend carries the folder's run on; a new seed runs from the start
+        if st == "new":
+            return dataclasses.replace(cfg, extend=False, resume=False)
+        grows = growth(cfg, Path(cfg.out))  # refuses other settings before any job starts
+        return None if st == "finished" and not grows else cfg
     if st != "new":
         diff = config_diff(read_json(Path(cfg.out) / "config.json"), cfg)
         if diff and not force:

@@ -141,6 +141,7 @@ class Replay:
     def state_dict(self) -> dict:
         return {
             "data": self.data.clone(),
+            "corr_capacity": self.corr_capacity,
             "n_corr": self.n_corr,
             "n_online": self.n_online,
             "online_added": self.online_added,
@@ -148,11 +149,21 @@ class Replay:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        if state["data"].shape != self.data.shape:
-            raise ValueError(
-                f"replay shape {tuple(state['data'].shape)} != {tuple(self.data.shape)}"
-            )
-        self.data.copy_(state["data"])
-        self.n_corr, self.n_online = int(state["n_corr"]), int(state["n_online"])
+        """Restore; a smaller replay's state (``--extend``: a shorter budget's, its ring never
+        wrapped) loads into this one's regions, so it samples as that replay would have."""
+        data, n_corr, n_online = state["data"], int(state["n_corr"]), int(state["n_online"])
+        if data.shape == self.data.shape:
+            self.data.copy_(data)
+        else:
+            old_corr = int(state.get("corr_capacity", -1))
+            if (data.shape[1] != self.width or not n_corr <= old_corr <= self.corr_capacity
+                    or data.shape[0] - old_corr > self.online_capacity
+                    or int(state["online_added"]) != n_online):  # fmt: skip
+                raise ValueError(f"replay shape {tuple(data.shape)} != {tuple(self.data.shape)}")
+            self.data.zero_()
+            self.data[:n_corr] = data[:n_corr]
+            c = self.corr_capacity
+            self.data[c : c + n_online] = data[old_corr : old_corr + n_online]
+        self.n_corr, self.n_online = n_corr, n_online
         self.online_added = int(state["online_added"])
         self.gen.set_state(state["gen"])
