@@ -132,3 +132,38 @@ def test_sweep_extends_finished_seeds_starts_new_ones_then_skips_them(tmp_path):
     p = _cli("run", "--seed", "0", "--hil-steps", "400", "--lr", "0.001", *SMALL,
              "--out", str(out / "seed0"), "--extend")  # fmt: skip
     assert p.returncode == 2 and "differs in: lr" in p.stderr and "Traceback" not in p.stderr
+
+
+def _as_050(out):
+    """Rewrite a run folder as hilserl 0.5.0 left it: --precision auto stored unresolved, and
+    hashed unresolved in every state file's fingerprint."""
+    import hashlib
+
+    from hilserl.experiment.snapshot import computed, config_from_json
+
+    cfg_json = json.loads((out / "config.json").read_text())
+    numbers = computed(config_from_json(cfg_json).resolved()) | {"precision": "auto"}
+    blob = json.dumps(numbers, sort_keys=True, default=str).encode()
+    stamp = hashlib.sha256(blob).hexdigest()[:16]
+    atomic_write_json(out / "config.json", {**cfg_json, "precision": "auto"})
+    for path in (*out.glob("*.pt"), *(out / "state").glob("*.pt")):
+        snap = torch.load(path, weights_only=False)
+        if isinstance(snap, dict) and "fingerprint" in snap:
+            torch.save({**snap, "fingerprint": stamp}, path)
+
+
+def test_a_050_run_with_precision_auto_still_resumes_and_extends(tmp_path):
+    """0.5.1 stored --precision auto resolved, and so hashed it resolved: a 0.5.0 run's state
+    files were refused as another run's, by --resume and --extend alike."""
+    small = dict(corr_episodes=4, prior_steps=100, eval_interval=100, eval_episodes=3,
+                 test_episodes=3, learning_starts=50, batch_size=64, arms="hil", quiet=True,
+                 precision="auto")  # fmt: skip
+    first = run("pusher_reach", tmp_path / "r", hil_steps=200, **small)
+    _as_050(tmp_path / "r")
+    (tmp_path / "r" / "metrics.json").unlink()  # as if interrupted after its last snapshot
+    again = run("pusher_reach", tmp_path / "r", hil_steps=200, resume=True, **small)
+    first.pop("wall_clock"), again.pop("wall_clock")
+    assert again == first
+    _as_050(tmp_path / "r")
+    longer = run("pusher_reach", tmp_path / "r", hil_steps=300, extend=True, **small)
+    assert longer["curves"]["hil"]["steps"][-1] == 300

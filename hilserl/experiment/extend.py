@@ -31,7 +31,15 @@ from hilserl.core.io import (
     safe_torch_load,
 )
 from hilserl.experiment.kinds import KINDS, arm_config
-from hilserl.experiment.snapshot import BUDGET, CONFIG, METRICS, STATE, config_diff, fingerprint
+from hilserl.experiment.snapshot import (
+    BUDGET,
+    CONFIG,
+    METRICS,
+    STATE,
+    config_diff,
+    fingerprint,
+    fingerprints,
+)
 
 GROWABLE = ("hil_steps", "scratch_steps")
 
@@ -80,18 +88,12 @@ def prepare(cfg: RunConfig, out: Path) -> RunConfig:
     if not grow:  # an --extend interrupted after its config.json was written: a resume
         return dataclasses.replace(cfg, resume=True)
     old = dataclasses.replace(cfg, **{KINDS[a].budget_field: n for a, n in grow.items()})
+    states = _states(cfg, old, out)  # every file checked before any is changed
     if finished:
         _keep_end(out, grow)
         (out / METRICS).unlink()
-    for path in (*sorted(out.glob("*.pt")), *sorted((out / STATE).glob("*.pt"))):
-        snap = safe_torch_load(path)
-        if not isinstance(snap, dict) or "fingerprint" not in snap:
-            continue  # an actor file: no state
-        arm = path.stem if path.parent.name == STATE and path.stem in KINDS else None
-        now, then = (arm_config(c, arm) if arm else c for c in (cfg, old))  # an arm's own
-        if snap["fingerprint"] not in (fingerprint(then), fingerprint(now)):
-            raise RunFileError(f"{path} belongs to another run's settings; --extend refused")
-        snap["fingerprint"] = fingerprint(now)
+    for path, (arm, snap) in states.items():
+        snap["fingerprint"] = fingerprint(arm_config(cfg, arm) if arm else cfg)
         if arm in grow:
             snap["done"] = False
             replay = snap["replay"]  # its online region is the arm's budget (make_replay)
@@ -100,6 +102,22 @@ def prepare(cfg: RunConfig, out: Path) -> RunConfig:
     cfg = dataclasses.replace(cfg, resume=True)
     atomic_write_json(out / CONFIG, dataclasses.asdict(cfg))  # last: the folder is the longer run
     return cfg
+
+
+def _states(cfg: RunConfig, old: RunConfig, out: Path) -> dict[Path, tuple[str | None, dict]]:
+    """{file: (its arm or None, its content)} for each state file in ``out``, each one the old
+    run's (or, after an interrupted --extend, the longer run's)."""
+    found = {}
+    for path in (*sorted(out.glob("*.pt")), *sorted((out / STATE).glob("*.pt"))):
+        snap = safe_torch_load(path)
+        if not isinstance(snap, dict) or "fingerprint" not in snap:
+            continue  # an actor file: no state
+        arm = path.stem if path.parent.name == STATE and path.stem in KINDS else None
+        now, then = (arm_config(c, arm) if arm else c for c in (cfg, old))  # an arm's own
+        if snap["fingerprint"] not in fingerprints(then) | fingerprints(now):
+            raise RunFileError(f"{path} belongs to another run's settings; --extend refused")
+        found[path] = (arm, snap)
+    return found
 
 
 def _keep_end(out: Path, grow: dict[str, int]) -> None:

@@ -75,14 +75,25 @@ def computed(cfg: RunConfig) -> dict:
     return _numbers(dataclasses.asdict(cfg))
 
 
+def _hash(numbers: dict) -> str:
+    return hashlib.sha256(json.dumps(numbers, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
 def fingerprint(cfg: RunConfig) -> str:
-    blob = json.dumps(computed(cfg), sort_keys=True, default=str).encode()
-    return hashlib.sha256(blob).hexdigest()[:16]
+    return _hash(computed(cfg))
+
+
+def fingerprints(cfg: RunConfig) -> set[str]:
+    """The stamps a state file of this run may carry: today's, and, where ``--precision auto``
+    resolves to the run's precision here, 0.5.0's, which hashed ``auto`` unresolved."""
+    if cfg.precision != resolve_precision("auto", cfg.device):
+        return {fingerprint(cfg)}
+    return {fingerprint(cfg), _hash(computed(cfg) | {"precision": "auto"})}
 
 
 def check_fingerprint(snap: dict, cfg: RunConfig, path: Path) -> None:
     got = snap.get("fingerprint") if isinstance(snap, dict) else None
-    if got != fingerprint(cfg):
+    if got not in fingerprints(cfg):
         raise RunFileError(
             f"{path} belongs to another run's settings (fingerprint {got} != "
             f"{fingerprint(cfg)}); rerun with --force instead of --resume"
