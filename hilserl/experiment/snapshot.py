@@ -76,7 +76,8 @@ def computed(cfg: RunConfig) -> dict:
 
 
 def _hash(numbers: dict) -> str:
-    return hashlib.sha256(json.dumps(numbers, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    blob = json.dumps(numbers, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
 
 
 def fingerprint(cfg: RunConfig) -> str:
