@@ -327,6 +327,25 @@ def test_replay_add_from_numpy_stores_the_row_tensors_would():
         a.add(o[:2], act, 0.0, n, False, False)
 
 
+def test_a_smaller_replays_state_loads_into_a_larger_one_and_samples_alike():
+    """--extend: a replay sized for a shorter budget continues in one sized for a longer one."""
+    small, big = Replay(3, 2, 5, 6, seed=4), Replay(3, 2, 9, 12, seed=4)
+    rows = torch.arange(9 * 6, dtype=torch.float32).reshape(6, 9)
+    o, a, rew, n = torch.split(rows[:3], [3, 2, 1, 3], dim=1)
+    small.add_corrections(o, a, rew.squeeze(1), n, torch.zeros(3))
+    for r in rows[3:]:
+        o, a, rew, n = torch.split(r, [3, 2, 1, 3])
+        small.add(o, a, float(rew), n, False, False)
+    small.sample(8, 0.5)  # the generator moves: its state goes across too
+    big.load_state_dict(small.state_dict())
+    for frac in (0.5, None):
+        pairs = zip(small.sample(8, frac), big.sample(8, frac), strict=True)
+        assert all(torch.equal(x, y) for x, y in pairs)
+    assert (big.n_corr, big.n_online) == (3, 3)
+    with pytest.raises(ValueError, match="replay shape"):  # it does not go the other way
+        small.load_state_dict(Replay(3, 2, 9, 12).state_dict())
+
+
 def test_actor_sample_is_the_action_forward_draws():
     actor = Actor(10, 2, (32,), log_std_init=-1.0, gen=gen())
     obs = torch.randn(5, 10, generator=gen(1))

@@ -152,7 +152,8 @@ class Replay:
         """Restore; a smaller replay's state (``--extend``: a shorter budget's, its ring never
         wrapped) loads into this one's regions, so it samples as that replay would have."""
         data, n_corr, n_online = state["data"], int(state["n_corr"]), int(state["n_online"])
-        if data.shape == self.data.shape:
+        same = state.get("corr_capacity", self.corr_capacity) == self.corr_capacity
+        if same and data.shape == self.data.shape:
             self.data.copy_(data)
         else:
             old_corr = int(state.get("corr_capacity", -1))
