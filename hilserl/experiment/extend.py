@@ -61,12 +61,12 @@ def growth(cfg: RunConfig, out: Path) -> dict[str, int]:
         flag = "--" + field.replace("_", "-")
         if after < before:
             raise ValueError(f"--extend cannot shorten a run: {flag} {after} < its {before}")
-        if after > before and before % cfg.eval_interval:
-            raise ValueError(
-                f"--extend needs the run's end on its evaluation grid: {flag} {before} is not "
-                f"a multiple of --eval-interval {cfg.eval_interval}"
-            )
         if after > before:
+            if before % cfg.eval_interval:
+                raise ValueError(
+                    f"--extend needs the run's end on its evaluation grid: {flag} {before} is "
+                    f"not a multiple of --eval-interval {cfg.eval_interval}"
+                )
             grow[arm] = before
     return grow
 
