@@ -167,3 +167,35 @@ def test_a_050_run_with_precision_auto_still_resumes_and_extends(tmp_path):
     _as_050(tmp_path / "r")
     longer = run("pusher_reach", tmp_path / "r", hil_steps=300, extend=True, **small)
     assert longer["curves"]["hil"]["steps"][-1] == 300
+
+
+def test_a_stopped_extend_is_named_to_a_resume_with_the_old_flags(tmp_path, monkeypatch):
+    """Killed before config.json was rewritten, the folder's state files are the longer run's:
+    a --resume with the old flags used to be told to --force, which throws the run away."""
+    import hilserl.experiment.extend as extend
+
+    small = dict(corr_episodes=4, prior_steps=100, eval_interval=100, eval_episodes=3,
+                 test_episodes=3, learning_starts=50, batch_size=64, arms="hil",
+                 quiet=True)  # fmt: skip
+    out = tmp_path / "r"
+    first = run("pusher_reach", out, hil_steps=200, **small)
+    real = extend.atomic_write_json
+
+    def killed_at_config(path, data):
+        if path.name == "config.json":
+            raise KeyboardInterrupt
+        real(path, data)
+
+    monkeypatch.setattr(extend, "atomic_write_json", killed_at_config)
+    with pytest.raises(KeyboardInterrupt):
+        run("pusher_reach", out, hil_steps=300, extend=True, **small)
+    monkeypatch.setattr(extend, "atomic_write_json", real)
+    assert not (out / "metrics.json").exists() and (out / "extending.json").is_file()
+    with pytest.raises(RunFileError, match="part way through an --extend to --hil-steps 300"):
+        run("pusher_reach", out, hil_steps=200, resume=True, **small)
+    with pytest.raises(RunFileError, match="--extend to --hil-steps 300 was stopped part way"):
+        run("pusher_reach", out, hil_steps=400, extend=True, **small)
+    longer = run("pusher_reach", out, hil_steps=300, extend=True, **small)
+    assert longer["curves"]["hil"]["steps"][-1] == 300 and not (out / "extending.json").exists()
+    kept = json.loads((out / "budget" / "metrics_hil200.json").read_text())
+    assert kept == json.loads(json.dumps(first))

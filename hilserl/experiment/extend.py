@@ -14,7 +14,9 @@ the folder into the longer run as it stood there, and ``--resume`` goes on from 
 4. ``config.json`` becomes the longer run's.
 
 Each step is atomic and a repeat does nothing, so an interrupted ``--extend`` is given again
-(the same flags), or, after step 4, ``--resume`` with the new budgets.
+(the same flags), or, after step 4, ``--resume`` with the new budgets. Until step 4,
+``extending.json`` names the budgets under way: a ``--resume`` with the old flags, or an
+``--extend`` to other budgets, is refused with the command that finishes it.
 """
 
 from __future__ import annotations
@@ -34,11 +36,13 @@ from hilserl.experiment.kinds import KINDS, arm_config
 from hilserl.experiment.snapshot import (
     BUDGET,
     CONFIG,
+    EXTENDING,
     METRICS,
     STATE,
     config_diff,
     fingerprint,
     fingerprints,
+    interrupted_extend,
 )
 
 GROWABLE = ("hil_steps", "scratch_steps")
@@ -80,15 +84,24 @@ def prepare(cfg: RunConfig, out: Path) -> RunConfig:
         raise RunFileError(f"nothing to extend in {out} (no config.json)")
     finished = (out / METRICS).is_file()
     grow = growth(cfg, out)
+    target = {KINDS[a].budget_field: getattr(cfg, KINDS[a].budget_field) for a in cfg.arm_list()}
+    pending = interrupted_extend(out)
+    if pending and pending != target:
+        flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in pending.items())
+        raise RunFileError(
+            f"an --extend to {flags} was stopped part way in {out}; give it again to finish it"
+        )
     if not grow and finished:
         raise ValueError(
             f"{out} already ran to these budgets; give --extend a larger --hil-steps or "
             "--scratch-steps"
         )
     if not grow:  # an --extend interrupted after its config.json was written: a resume
+        (out / EXTENDING).unlink(missing_ok=True)
         return dataclasses.replace(cfg, resume=True)
     old = dataclasses.replace(cfg, **{KINDS[a].budget_field: n for a, n in grow.items()})
     states = _states(cfg, old, out)  # every file checked before any is changed
+    atomic_write_json(out / EXTENDING, target)  # a --resume with the old flags is refused
     if finished:
         _keep_end(out, grow)
         (out / METRICS).unlink()
@@ -101,6 +114,7 @@ def prepare(cfg: RunConfig, out: Path) -> RunConfig:
         atomic_torch_save(path, snap)
     cfg = dataclasses.replace(cfg, resume=True)
     atomic_write_json(out / CONFIG, dataclasses.asdict(cfg))  # last: the folder is the longer run
+    (out / EXTENDING).unlink()
     return cfg
 
 

@@ -23,6 +23,7 @@ from hilserl.core.system import resolve_precision
 
 CONFIG, METRICS, STATE, LOCK = "config.json", "metrics.json", "state", ".lock"
 BUDGET = "budget"  # --save-at: the actors at intermediate budgets
+EXTENDING = "extending.json"  # an --extend under way: the budgets it extends to
 # files a run writes besides config.json and metrics.json (a --force run removes them first)
 ARTEFACTS = (
     "corrections.pt", "prior_actor.pt", "hil_actor.pt", "scratch_actor.pt",
@@ -134,6 +135,13 @@ def preflight(cfg: RunConfig, out: Path) -> None:
     if cfg.resume:
         if not (out / CONFIG).is_file():
             raise RunFileError(f"nothing to resume in {out} (no config.json)")
+        pending = interrupted_extend(out)
+        if pending and not cfg.extend:
+            flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in pending.items())
+            raise RunFileError(
+                f"{out} is part way through an --extend to {flags}; give that command again, "
+                "with --extend, to finish it"
+            )
         diff = config_diff(read_json(out / CONFIG), cfg)
         if diff:
             raise ValueError(
@@ -141,6 +149,15 @@ def preflight(cfg: RunConfig, out: Path) -> None:
             )
     elif started and not cfg.force:
         raise FileExistsError(f"{out} holds an unfinished run; pass --resume or --force")
+
+
+def interrupted_extend(out: Path) -> dict[str, int] | None:
+    """The budgets of an --extend begun on ``out`` and stopped before its config.json was
+    rewritten (the state files may be the longer run's already); None where there is none."""
+    if not (out / EXTENDING).is_file():
+        return None
+    target, cfg = read_json(out / EXTENDING), read_json(out / CONFIG)
+    return None if all(cfg.get(k) == v for k, v in target.items()) else target
 
 
 def clear_for_force(out: Path) -> None:
@@ -152,6 +169,7 @@ def clear_for_force(out: Path) -> None:
     budget = (*(out / BUDGET).glob("*.pt"), *(out / BUDGET).glob("metrics_*.json"))
     for p in (*(out / STATE).glob("*.pt"), *budget):
         p.unlink()
+    (out / EXTENDING).unlink(missing_ok=True)
     (out / CONFIG).unlink(missing_ok=True)
 
 
