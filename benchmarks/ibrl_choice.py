@@ -31,7 +31,7 @@ from hilserl.core.evaluate import Evaluator
 from hilserl.core.io import read_json
 from hilserl.core.policies import TorchPolicy, load_actor
 from hilserl.core.seeding import TEST_SEED_START
-from hilserl.learners.ibrl import ProposalPolicy, reduce_q
+from hilserl.learners.ibrl import ProposalPolicy
 
 NAME = re.compile(r"hil_step(?P<step>\d+)_final\.pt$")
 
@@ -48,7 +48,7 @@ class Counted(torch.nn.Module):
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
         p = self.policy
         a_rl, a_il = p.actor.deterministic(obs), p.proposal.deterministic(obs)
-        won = reduce_q(p.critic(obs, a_il), p.actor_q) > reduce_q(p.critic(obs, a_rl), p.actor_q)
+        won = p.prior_wins(obs, a_rl, a_il)
         self.prior_won += int(won.sum())
         self.steps += int(won.numel())
         return torch.where(won.unsqueeze(-1), a_il, a_rl)

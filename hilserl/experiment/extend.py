@@ -39,6 +39,7 @@ from hilserl.experiment.snapshot import (
     EXTENDING,
     METRICS,
     STATE,
+    as_flags,
     config_diff,
     fingerprint,
     fingerprints,
@@ -87,9 +88,9 @@ def prepare(cfg: RunConfig, out: Path) -> RunConfig:
     target = {KINDS[a].budget_field: getattr(cfg, KINDS[a].budget_field) for a in cfg.arm_list()}
     pending = interrupted_extend(out)
     if pending and pending != target:
-        flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in pending.items())
         raise RunFileError(
-            f"an --extend to {flags} was stopped part way in {out}; give it again to finish it"
+            f"an --extend to {as_flags(pending)} was stopped part way in {out}; give it again "
+            "to finish it"
         )
     if not grow and finished:
         raise ValueError(

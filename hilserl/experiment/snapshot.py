@@ -137,10 +137,9 @@ def preflight(cfg: RunConfig, out: Path) -> None:
             raise RunFileError(f"nothing to resume in {out} (no config.json)")
         pending = interrupted_extend(out)
         if pending and not cfg.extend:
-            flags = " ".join(f"--{k.replace('_', '-')} {v}" for k, v in pending.items())
             raise RunFileError(
-                f"{out} is part way through an --extend to {flags}; give that command again, "
-                "with --extend, to finish it"
+                f"{out} is part way through an --extend to {as_flags(pending)}; give that "
+                "command again, with --extend, to finish it"
             )
         diff = config_diff(read_json(out / CONFIG), cfg)
         if diff:
@@ -158,6 +157,11 @@ def interrupted_extend(out: Path) -> dict[str, int] | None:
         return None
     target, cfg = read_json(out / EXTENDING), read_json(out / CONFIG)
     return None if all(cfg.get(k) == v for k, v in target.items()) else target
+
+
+def as_flags(budgets: dict[str, int]) -> str:
+    """``{"hil_steps": 40000}`` as the flags that give it: ``--hil-steps 40000``."""
+    return " ".join(f"--{k.replace('_', '-')} {v}" for k, v in budgets.items())
 
 
 def clear_for_force(out: Path) -> None:

@@ -46,10 +46,13 @@ class ProposalPolicy(nn.Module):
         single = obs.dim() == 1
         obs, a_rl = (obs[None], a_rl[None]) if single else (obs, a_rl)
         a_il = self.proposal.deterministic(obs)
-        q_rl = reduce_q(self.critic(obs, a_rl), self.actor_q)
-        q_il = reduce_q(self.critic(obs, a_il), self.actor_q)
-        a = torch.where((q_il > q_rl).unsqueeze(-1), a_il, a_rl)
+        a = torch.where(self.prior_wins(obs, a_rl, a_il).unsqueeze(-1), a_il, a_rl)
         return a[0] if single else a
+
+    def prior_wins(self, obs: torch.Tensor, a_rl: torch.Tensor, a_il: torch.Tensor) -> torch.Tensor:
+        """(B,) True where the critics value the proposal's ``a_il`` above the actor's ``a_rl``."""
+        q_rl = reduce_q(self.critic(obs, a_rl), self.actor_q)
+        return reduce_q(self.critic(obs, a_il), self.actor_q) > q_rl
 
     @torch.no_grad()
     def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
