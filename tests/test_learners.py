@@ -299,20 +299,16 @@ def utd_replay():
     return rp
 
 
-@pytest.mark.parametrize("frac, corrections", [(0.5, True), (None, False)])
-def test_sample_utd_draws_what_k_samples_and_a_corrections_batch_would(frac, corrections):
+@pytest.mark.parametrize("frac, corrections", [(0.5, 1), (0.5, 2), (None, 0)])
+def test_sample_utd_draws_what_k_samples_and_its_corrections_batches_would(frac, corrections):
     a, b = utd_replay(), utd_replay()
     for _ in range(2):  # the buffer is reused from call to call
         want = [a.sample(16, frac) for _ in range(3)]
-        want_c = a.sample_corrections(16) if corrections else None
+        want_c = [a.sample_corrections(16) for _ in range(corrections)]
         got, got_c = b.sample_utd(3, 16, frac, corrections)
-        assert len(got) == 3
-        for w, g in zip(want, got, strict=True):
+        assert len(got) == 3 and len(got_c) == corrections
+        for w, g in zip(want + want_c, got + got_c, strict=True):
             assert all(torch.equal(x, y) for x, y in zip(w, g, strict=True))
-        if corrections:
-            assert all(torch.equal(x, y) for x, y in zip(want_c, got_c, strict=True))
-        else:
-            assert got_c is None
     assert torch.equal(a.gen.get_state(), b.gen.get_state())
 
 

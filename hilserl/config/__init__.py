@@ -55,8 +55,8 @@ GROUPS = {
 # an arm without corrections (symmetric, sac_bc's BC term, interventions) or are the run's
 SCRATCH_FIELDS = (
     "log_std_init", "n_step", "chunk", "batch_size", "lr", "gamma", "tau", "alpha", "auto_alpha",
-    "target_entropy", "utd", "learning_starts", "layer_norm", "n_critics", "target_subset",
-    "actor_q", "hidden", "actor_hidden", "activation",
+    "target_entropy", "utd", "actor_utd", "learning_starts", "layer_norm", "n_critics",
+    "target_subset", "actor_q", "hidden", "actor_hidden", "activation",
 )  # fmt: skip
 
 

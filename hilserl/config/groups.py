@@ -127,6 +127,11 @@ class OnlineGroup:
     utd: int | None = ref(
         1, "critic gradient steps per env step (update-to-data ratio)", domain=(1, 64)
     )
+    actor_utd: int | None = ref(
+        1, "actor (and temperature) gradient steps per env step, on the last of the --utd "
+        "critic steps' batches (at most --utd); sac_bc's BC term decays per env step whatever "
+        "it is", domain=(1, 64),
+    )  # fmt: skip
     update: Literal["eager", "compiled", "auto"] | None = ref(
         "eager", "SAC's update: eager (the reference), compiled (one fused torch.compile'd "
         "function, the same update to float32 rounding, compiled once a process; sac and "
@@ -158,7 +163,9 @@ class OnlineGroup:
         1.0, "sac_bc: initial weight of the BC term on corrections", domain=(0, 1e6)
     )
     bc_decay_steps: int | None = ref(
-        5_000, "sac_bc: actor updates over which the BC weight decays to 0", domain=(1, MAX_STEPS)
+        5_000,
+        "sac_bc: env steps (of actor updates) over which the BC weight decays to 0",
+        domain=(1, MAX_STEPS),
     )
 
 

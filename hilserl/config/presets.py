@@ -118,6 +118,9 @@ def validate(c: RunConfig) -> None:
     _check_layers(c)
     if c.target_subset is not None and not 1 <= c.target_subset <= c.n_critics:
         raise ValueError("--target-subset must be between 1 and --n-critics")
+    if c.actor_utd > c.utd:
+        raise ValueError("--actor-utd must be at most --utd: the actor steps on the critics' "
+                         "last --actor-utd batches")  # fmt: skip
     if c.intervener == "human" and not c.interventions:
         raise ValueError("--intervener human needs --interventions")
     if c.human_replay and c.intervener != "human":
@@ -144,6 +147,8 @@ def validate(c: RunConfig) -> None:
         if sc.chunk > 1 and sc.n_step not in (1, sc.chunk):
             raise ValueError("--scratch-set: chunk H backs up H steps: leave n_step at 1")
         check_domains(sc, prefix="--scratch-set ")
+        if sc.actor_utd > sc.utd:
+            raise ValueError("--scratch-set: actor_utd must be at most utd")
         _check_layers(sc, "--scratch-set ")
 
 

@@ -39,6 +39,8 @@ def arm_settings(cfg, arm: str) -> str:
     which stabilizers each arm had (scratch has no corrections: no symmetric sampling, no BC)."""
     c = arm_config(cfg, arm)
     parts = [f"UTD {c.utd}", f"gamma {c.gamma:g}", f"E={c.n_critics}"]
+    if c.actor_utd > 1:
+        parts.append(f"actor UTD {c.actor_utd}")
     if c.target_subset:
         parts.append(f"target subset {c.target_subset}")
     if c.layer_norm:

@@ -1,7 +1,8 @@
 """The online phase: one act/store/update loop that both arms run, and its resumable snapshot.
 
 ``train_arm`` reads as CleanRL's loop does: act (the policy, the warm-up's uniform draw, or the
-intervener), step, store, update ``utd`` times, and every ``eval_interval`` steps evaluate on the
+intervener), step, store, update the critics ``utd`` times (the actor on the last
+``actor_utd`` of them), and every ``eval_interval`` steps evaluate on the
 validation seeds and snapshot, so an interrupted arm resumes bit-identically. What the loop keeps
 besides the learner is ``ArmState``'s.
 """
@@ -60,10 +61,12 @@ def train_arm(arm: Arm, evaluator: Evaluator, hooks) -> ArmResult:
 
         if step > arm.learning_starts:
             bc = cfg.actor_objective == "sac_bc" and replay.n_corr > 0
-            batches, corr_batch = replay.sample_utd(cfg.utd, cfg.batch_size, corr_frac, bc)
-            for k, batch in enumerate(batches):  # the actor steps on the last one (RLPD)
-                last = k == cfg.utd - 1
-                info_u = sac.update(batch, last, corr_batch if last else None)
+            batches, corr = replay.sample_utd(cfg.utd, cfg.batch_size, corr_frac,
+                                              cfg.actor_utd if bc else 0)  # fmt: skip
+            first_actor = cfg.utd - cfg.actor_utd  # the actor steps on the last ones (RLPD: 1)
+            for k, batch in enumerate(batches):
+                j = k - first_actor
+                info_u = sac.update(batch, j >= 0, corr[j] if j >= 0 and corr else None)
             st.meter.add(info_u)
         if step % cfg.eval_interval == 0 or step == arm.budget:
             if step > arm.learning_starts:

@@ -41,7 +41,7 @@ RESUME_FREE = frozenset(
 LATER_FIELDS = {"precision": "fp32", "select": "metric", "n_step": 1, "update": "eager",
                 "intervene_mode": "stall", "intervene_after": 25, "intervene_prob": 1.0,
                 "intervene_taper": 10_000, "residual": False, "ibrl": False,
-                "chunk": 1, "actor_hidden": []}  # fmt: skip
+                "chunk": 1, "actor_hidden": [], "actor_utd": 1}  # fmt: skip
 # fields retired since, hashed at the value every run had (minari_root: MINARI_DATASETS_PATH)
 RETIRED = {"minari_root": ""}
 # fields renamed since: hashed under the name the runs before the change wrote

@@ -111,21 +111,21 @@ class Replay:
         return self.split(self.data[self.sample_indices(batch_size, corr_fraction)])
 
     def sample_utd(
-        self, k: int, batch_size: int, corr_fraction: float | None = None, corrections: bool = False
-    ) -> tuple[list[Batch], Batch | None]:
-        """The ``k`` batches of one UTD-``k`` env step (and, with ``corrections``, the BC term's
-        corrections batch), drawn in the order ``k`` calls of ``sample`` then one of
-        ``sample_corrections`` would draw them, gathered in one ``index_select`` into a buffer
-        kept between calls. The batches are views into it: valid until the next call."""
+        self, k: int, batch_size: int, corr_fraction: float | None = None, corrections: int = 0
+    ) -> tuple[list[Batch], list[Batch]]:
+        """The ``k`` batches of one UTD-``k`` env step and ``corrections`` batches for the BC
+        term (one per actor step), drawn in the order ``k`` calls of ``sample`` then
+        ``corrections`` of ``sample_corrections`` would draw them, gathered in one
+        ``index_select`` into a buffer kept between calls. The batches are views into it: valid
+        until the next call."""
         idx = [self.sample_indices(batch_size, corr_fraction) for _ in range(k)]
-        if corrections:
-            idx.append(self._corr_indices(batch_size))
+        idx += [self._corr_indices(batch_size) for _ in range(int(corrections))]
         idx = torch.cat(idx)
         if self._out is None or self._out.shape[0] != idx.shape[0]:
             self._out = torch.empty(idx.shape[0], self.width, device=self.data.device)
         rows = torch.index_select(self.data, 0, idx, out=self._out)
         batches = [self.split(r) for r in rows.split(batch_size)]
-        return batches[:k], batches[k] if corrections else None
+        return batches[:k], batches[k:]
 
     def corrections(self) -> Batch:
         return self.split(self.data[: self.n_corr])

@@ -2,14 +2,16 @@
 
 ``SAC.update(batch)`` takes one critic step and, when asked, one actor (and temperature) step,
 then Polyak-averages the target critics. With ``utd > 1`` the online loop calls it ``utd`` times
-per environment step and updates the actor on the last call only, as RLPD does.
+per environment step and updates the actor on the last call only, as RLPD does (on the last
+``actor_utd`` calls, with ``--actor-utd``).
 
 Actor objectives (``actor_objective``):
 - ``"sac"``: maximise ``Q(s, pi(s)) - alpha log pi``; the plain reference setting.
 - ``"awac"``: keep AWAC's advantage-weighted regression online (the objective AWAC was designed
   to continue with), on the same replay batches.
 - ``"sac_bc"``: SAC plus a behaviour-cloning term on a corrections batch, ``bc_weight`` decaying
-  linearly to 0 over ``bc_decay_steps`` actor updates (TD3+BC-style anchoring, annealed).
+  linearly to 0 over ``bc_decay_steps`` env steps of actor updates (TD3+BC-style anchoring,
+  annealed).
 """
 
 from __future__ import annotations
@@ -46,7 +48,8 @@ class SACConfig:
     awac_max_weight: float = 20.0
     awac_loss: str = "mse"  # the online awac objective's form, as the prior's
     bc_weight: float = 1.0  # initial weight of the BC term (sac_bc)
-    bc_decay_steps: int = 5_000
+    bc_decay_steps: int = 5_000  # env steps: actor updates / actor_utd
+    actor_utd: int = 1  # actor updates per env step (the online loop's; sets the BC decay's clock)
     precision: str = "fp32"  # "bf16": the forward passes' matmuls in bfloat16 (autocast)
 
 
@@ -118,7 +121,8 @@ class SAC:
 
     def _bc_weight(self) -> float:
         c = self.cfg
-        return c.bc_weight * max(0.0, 1.0 - self.actor_updates / max(1, c.bc_decay_steps))
+        steps = self.actor_updates / c.actor_utd  # exact at 1: the clock is env steps
+        return c.bc_weight * max(0.0, 1.0 - steps / max(1, c.bc_decay_steps))
 
     def _actor_loss(
         self, batch: Batch, corr_batch: Batch | None, alpha: torch.Tensor, info: dict
