@@ -1,7 +1,7 @@
 """Where one SAC update spends its time, split by phase, at a fixed thread count.
 
     .venv/bin/python benchmarks/profile_update.py [--threads 1] [--updates 300] [--utd 1]
-        [--n-critics 2] [--target-subset 2] [--layer-norm] [--ops] [--no-compiled]
+        [--actor-utd 1] [--n-critics 2] [--target-subset 2] [--layer-norm] [--ops] [--no-compiled]
         [--hidden 256 256] [--actor-hidden 512 512 512]
 
 Builds the learners of the speed benchmark's workload (networks [256, 256] unless --hidden or
@@ -166,12 +166,13 @@ def compiled_phases(sac: SAC, replay, cfg, n: int) -> None:
 
 
 def utd_step(sac: SAC, replay, cfg, args) -> float:
-    """Median seconds of one env step's updates at ``args.utd`` (eager)."""
+    """Median seconds of one env step's updates at ``args.utd`` (eager), the actor on the last
+    ``args.actor_utd``."""
     times = []
     for _ in range(max(args.updates // args.utd, 20)):
         t = time.perf_counter()
         for k in range(args.utd):
-            sac.update(replay.sample(cfg.batch_size), k == args.utd - 1)
+            sac.update(replay.sample(cfg.batch_size), k >= args.utd - args.actor_utd)
         times.append(time.perf_counter() - t)
     return statistics.median(times)
 
@@ -189,10 +190,14 @@ def main(argv=None) -> int:
     p.add_argument("--utd", type=int, default=1,
                    help="also time one env step's updates at this UTD: critic-only ones, the "
                    "actor on the last (as a run does)")  # fmt: skip
+    p.add_argument("--actor-utd", type=int, default=1,
+                   help="with --utd: the actor steps on the last N (at most --utd)")  # fmt: skip
     p.add_argument("--hidden", type=int, nargs="+", default=[256, 256], help="the critics' layers")
     p.add_argument("--actor-hidden", type=int, nargs="+", default=None,
                    help="the actor's layers (default: --hidden's)")  # fmt: skip
     args = p.parse_args(argv)
+    if not 1 <= args.actor_utd <= args.utd:
+        p.error("--actor-utd must be between 1 and --utd")
     tune_malloc()
     torch.set_num_threads(args.threads)
     sac, replay, cfg = build(args)
@@ -215,7 +220,8 @@ def main(argv=None) -> int:
           f"{statistics.median(whole) * 1e3:.2f} ms")  # fmt: skip
     if args.utd > 1:
         print(f"  one env step at UTD {args.utd}: {utd_step(sac, replay, cfg, args) * 1e3:.2f} ms "
-              f"({args.utd - 1} critic-only updates, then one with the actor; median)")  # fmt: skip
+              f"({args.utd - args.actor_utd} critic-only updates, then {args.actor_utd} with "
+              "the actor; median)")  # fmt: skip
     fl = matmul_flops(cfg, Dims.of(SPEC))
     rate = gflops(args.n_critics) * 1e9
     print(f"  matmul floor (at {rate / 1e9:.0f} GFLOP/s): "
