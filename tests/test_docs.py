@@ -60,6 +60,38 @@ def test_docs_relative_links_resolve(page):
     assert not broken, f"{page.relative_to(ROOT)}: links to missing files: {broken}"
 
 
+def _anchors(page: Path) -> set[str]:
+    """The heading anchors GitHub gives a page: lower case, punctuation dropped, spaces to
+    hyphens, a repeated heading suffixed -1, -2, ... (headings inside code blocks are not
+    headings)."""
+    seen: dict[str, int] = {}
+    for m in re.finditer(r"^#{1,6}[ \t]+(.*?)[ \t#]*$", _prose(page.read_text()), flags=re.M):
+        slug = re.sub(r"[^\w\- ]", "", m.group(1).strip().lower()).replace(" ", "-")
+        seen[slug] = seen.get(slug, -1) + 1
+        if seen[slug]:
+            seen[f"{slug}-{seen[slug]}"] = 0
+    return set(seen)
+
+
+@pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(ROOT)))
+def test_docs_anchors_resolve(page):
+    broken = []
+    for target in LINK.findall(_prose(page.read_text())):
+        if re.match(r"[a-z][a-z0-9+.-]*:", target) or "#" not in target:
+            continue
+        path, anchor = target.split("#", 1)
+        linked = page.parent / path if path else page
+        if linked.suffix == ".md" and linked.is_file() and anchor not in _anchors(linked):
+            broken.append(target)
+    assert not broken, f"{page.relative_to(ROOT)}: links to missing headings: {broken}"
+
+
+def test_docs_anchors_follow_githubs_rule(tmp_path):
+    page = tmp_path / "p.md"
+    page.write_text("# The 30 % case: a, b\n```\n# not a heading\n```\n## Again\n## Again\n")
+    assert _anchors(page) == {"the-30--case-a-b", "again", "again-1"}
+
+
 def test_docs_results_pages_name_their_commit():
     pages = [*sorted((DOCS / "studies").glob("*.md")), DOCS / "speed.md"]
     assert len(pages) >= 6
