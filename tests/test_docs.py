@@ -1,6 +1,7 @@
 """The documentation stays navigable: a short README, pages that exist, links that resolve, and
 results pages that name the commit their figures came from. Fast: reads files only."""
 
+import functools
 import re
 import subprocess
 from pathlib import Path
@@ -60,17 +61,18 @@ def test_docs_relative_links_resolve(page):
     assert not broken, f"{page.relative_to(ROOT)}: links to missing files: {broken}"
 
 
-def _anchors(page: Path) -> set[str]:
+@functools.cache
+def _anchors(page: Path) -> frozenset[str]:
     """The heading anchors GitHub gives a page: lower case, punctuation dropped, spaces to
     hyphens, a repeated heading suffixed -1, -2, ... (headings inside code blocks are not
-    headings)."""
-    seen: dict[str, int] = {}
+    headings). Cached: a page is read once however many links point into it."""
+    anchors, times = set(), {}
     for m in re.finditer(r"^#{1,6}[ \t]+(.*?)[ \t#]*$", _prose(page.read_text()), flags=re.M):
         slug = re.sub(r"[^\w\- ]", "", m.group(1).strip().lower()).replace(" ", "-")
-        seen[slug] = seen.get(slug, -1) + 1
-        if seen[slug]:
-            seen[f"{slug}-{seen[slug]}"] = 0
-    return set(seen)
+        n = times.get(slug, 0)
+        times[slug] = n + 1
+        anchors.add(f"{slug}-{n}" if n else slug)
+    return frozenset(anchors)
 
 
 @pytest.mark.parametrize("page", _pages(), ids=lambda p: str(p.relative_to(ROOT)))
@@ -80,7 +82,7 @@ def test_docs_anchors_resolve(page):
         if re.match(r"[a-z][a-z0-9+.-]*:", target) or "#" not in target:
             continue
         path, anchor = target.split("#", 1)
-        linked = page.parent / path if path else page
+        linked = (page.parent / path).resolve() if path else page
         if linked.suffix == ".md" and linked.is_file() and anchor not in _anchors(linked):
             broken.append(target)
     assert not broken, f"{page.relative_to(ROOT)}: links to missing headings: {broken}"
